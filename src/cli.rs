@@ -44,6 +44,39 @@ pub enum Cmd {
         /// Refuse specimens whose particle estimate exceeds N (default 5,000,000).
         #[arg(long, value_name = "N", default_value_t = crate::specimen::DEFAULT_MAX_PARTICLES)]
         max_particles: u64,
+        /// Write DIR/profile.json (Chrome trace event format: Perfetto, chrome://tracing): a
+        /// span per stage per step and per parallel chunk for a window of steps, counters at
+        /// every output interval. Does not change any result.
+        #[arg(long)]
+        profile: bool,
+        /// Steps in the profile's span window.
+        #[arg(long, value_name = "K", default_value_t = 100, requires = "profile")]
+        profile_steps: u64,
+        /// First step of the span window (default: the first step the run takes).
+        #[arg(long, value_name = "STEP", requires = "profile")]
+        profile_from: Option<u64>,
+    },
+    /// Time the standard scene (the reference specimen's make-up at about N particles), dry
+    /// and wet: M particle-steps/s per stage and in total, the machine, and a JSON line.
+    Bench {
+        /// Particles of the standard scene (about; at least 1000).
+        #[arg(long, value_name = "N", default_value_t = 17_120)]
+        size: usize,
+        /// Worker threads (0 = all cores).
+        #[arg(long, default_value_t = 1)]
+        threads: usize,
+        /// Timed steps (default: about 2e7 particle-steps, at least 20).
+        #[arg(long)]
+        steps: Option<u64>,
+        /// Steps into the loading before timing.
+        #[arg(long, default_value_t = 200)]
+        warmup: u64,
+        /// Only the dry scene.
+        #[arg(long, conflicts_with = "wet_only")]
+        dry_only: bool,
+        /// Only the wet scene.
+        #[arg(long)]
+        wet_only: bool,
     },
     /// Validate a scene, print the stages it activates and its expected size.
     Check {
@@ -251,9 +284,13 @@ pub fn main() -> i32 {
 
 fn dispatch(cli: Cli) -> Result<i32> {
     match cli.cmd {
-        Cmd::Run { scene, out, threads, steps, force, resume, quiet, max_particles } => {
+        Cmd::Run { scene, out, threads, steps, force, resume, quiet, max_particles, profile, profile_steps, profile_from } => {
             let progress = !quiet && std::io::stderr().is_terminal();
-            let mut opts = RunOptions { threads, steps, force, progress, verbose: !quiet, signals: true, max_particles, ..Default::default() };
+            if profile && profile_steps == 0 {
+                return Err(Error::input("--profile-steps 0; allowed: at least 1 step"));
+            }
+            let profile = profile.then_some(crate::profile::trace::TraceOptions { steps: profile_steps, from: profile_from });
+            let mut opts = RunOptions { threads, steps, force, progress, verbose: !quiet, signals: true, max_particles, profile, ..Default::default() };
             let (s, dir) = if let Some(dir) = resume {
                 if scene.is_some() || out.is_some() {
                     return Err(Error::input("run --resume DIR continues DIR with its own scene; do not give SCENE or --out"));
@@ -272,6 +309,13 @@ fn dispatch(cli: Cli) -> Result<i32> {
             report_run(&s, &dir, quiet)?;
             // the shell convention for a process ended by a signal: 128 + its number
             Ok(s.signal.map_or(0, |sig| 128 + sig))
+        }
+        Cmd::Bench { size, threads, steps, warmup, dry_only, wet_only } => {
+            if steps == Some(0) {
+                return Err(Error::input("--steps 0; allowed: at least 1 timed step"));
+            }
+            let o = crate::bench::BenchOptions { size, threads, steps, warmup, dry: !wet_only, wet: !dry_only, ..Default::default() };
+            bench(&o)
         }
         Cmd::Check { scene, max_particles } => check(&scene, max_particles),
         Cmd::Replay { dir, from, threads } => {
@@ -380,6 +424,17 @@ fn list(opt: &str, text: Option<&str>, default: &[usize]) -> Result<Vec<usize>> 
         .collect::<Option<_>>()
         .ok_or_else(|| Error::input(format!("{opt} {t}; allowed: a comma-separated list of counts > 0")))?;
     Ok(v)
+}
+
+fn bench(o: &crate::bench::BenchOptions) -> Result<i32> {
+    let m = crate::profile::Machine::detect();
+    outln!("machine: {} ({} cores, load average {:.2})", m.cpu_model, m.cores, m.load_average);
+    let report = crate::bench::bench(o, |r| {
+        outp!("{}", crate::bench::render_scene(r));
+        Ok(())
+    })?;
+    outln!("{}", serde_json::to_string(&report).map_err(|e| Error::check(e.to_string()))?);
+    Ok(0)
 }
 
 fn sweep(a: SweepArgs) -> Result<i32> {

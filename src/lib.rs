@@ -12,9 +12,11 @@
 //! - [`replay`]: hashes, snapshots, manifests, diff, bisect;
 //! - [`output`]: curve.csv, summary.json, pictures, VTK;
 //! - [`run`]: the run driver; [`accuracy`]: the accuracy-against-cost study and the scaling
-//!   curve; [`cli`]: the command line.
+//!   curve; [`bench`]: the `bench` command; [`profile`]: machine description and the Chrome
+//!   trace of `run --profile` (with the worker spans of [`spans`]); [`cli`]: the command line.
 
 pub mod accuracy;
+pub mod bench;
 pub mod builders;
 pub mod cli;
 pub mod console;
@@ -28,10 +30,12 @@ pub mod output;
 pub mod permeability;
 pub mod pipeline;
 pub mod presets;
+pub mod profile;
 pub mod replay;
 pub mod run;
 pub mod runlock;
 pub mod scene;
+pub mod spans;
 pub mod specimen;
 pub mod state;
 pub mod sweep;

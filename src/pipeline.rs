@@ -24,6 +24,7 @@ use crate::coupling::Coupling;
 use crate::fluid::step::{StepInfo, StepScratch};
 use crate::fluid::FluidForces;
 use crate::scene::Scene;
+use crate::spans;
 use crate::state::State;
 use std::time::Instant;
 
@@ -166,6 +167,9 @@ pub struct Pipeline {
     pub coupling: Option<Coupling>,
     /// What the last fluid step did.
     pub last_fluid: Option<StepInfo>,
+    /// Steps [first, end) (step counter before the step) whose stages and parallel chunks
+    /// are recorded as spans (`crate::spans`, for `run --profile`); None = no recording.
+    pub trace_window: Option<(u64, u64)>,
     scratch: Scratch,
 }
 
@@ -190,6 +194,7 @@ impl Pipeline {
             last_breaks: 0,
             coupling: None,
             last_fluid: None,
+            trace_window: None,
             scratch: Scratch::default(),
         }
     }
@@ -240,18 +245,29 @@ impl Pipeline {
     pub fn step(&mut self, s: &mut State) -> Option<Stop> {
         let mut stop = None;
         let stages = self.stages.clone();
+        let traced = self.trace_window.is_some_and(|(a, b)| (a..b).contains(&s.counters.step));
+        if traced {
+            spans::set_recording(true);
+        }
         for st in stages {
             let t0 = Instant::now();
+            let us0 = if traced { spans::now_us() } else { 0.0 };
             if let Some(r) = self.run_stage(st, s) {
                 stop = Some(r);
             }
             self.timers.add(st, t0.elapsed().as_secs_f64());
+            if traced {
+                spans::record_stage(st.name(), us0, spans::now_us());
+            }
             if let Some(h) = self.stage_hashes.as_mut() {
                 if st == Stage::Collide {
                     h.clear();
                 }
                 h.push((st, crate::replay::hash::state_hash(s)));
             }
+        }
+        if traced {
+            spans::set_recording(false);
         }
         if stop.is_some() {
             s.counters.finished = 1;

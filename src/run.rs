@@ -41,6 +41,8 @@ pub struct RunOptions {
     /// Limit of the particle-count estimate (`--max-particles`); 0 = the default
     /// [`crate::specimen::DEFAULT_MAX_PARTICLES`].
     pub max_particles: u64,
+    /// Write `profile.json` (Chrome trace, [`crate::profile::trace`]).
+    pub profile: Option<crate::profile::trace::TraceOptions>,
 }
 
 /// Paths of a run directory.
@@ -495,6 +497,7 @@ pub const RUN_OUTPUTS: &[&str] = &[
     "cracks_final.png",
     "displacement.png",
     "pore_pressure.png",
+    "profile.json",
     "particles.pvd",
     "bonds.pvd",
     "cells.pvd",
@@ -626,7 +629,15 @@ fn drive(job: &mut Job, opts: &RunOptions) -> Result<Summary> {
     let mut last_draw = Instant::now();
     let t_start = Instant::now();
     let s0 = job.state.counters.step;
+    let mut trace = opts.profile.as_ref().map(|o| crate::profile::trace::Recorder::new(o, s0, job.scene.output.every));
+    if let Some(t) = trace.as_mut() {
+        job.pipeline.trace_window = Some((t.first, t.end));
+        t.after_step(&job.state, &job.pipeline);
+    }
     let stop = job.advance(opts.steps, |j| {
+        if let Some(t) = trace.as_mut() {
+            t.after_step(&j.state, &j.pipeline);
+        }
         if let Some(b) = &bar {
             if last_draw.elapsed().as_millis() >= 200 {
                 last_draw = Instant::now();
@@ -649,6 +660,12 @@ fn drive(job: &mut Job, opts: &RunOptions) -> Result<Summary> {
     let stop = stop?;
     let threads = rayon::current_num_threads();
     let summary = job.finish(&stop, threads)?;
+    if let (Some(t), Some(d)) = (&trace, &job.dir) {
+        job.pipeline.trace_window = None;
+        let stages = serde_json::to_value(&summary.stage_seconds).unwrap_or_default();
+        let text = t.render(&crate::spans::take(), &crate::profile::Machine::detect(), threads, &stages);
+        atomic_write(&d.root.join("profile.json"), text.as_bytes())?;
+    }
     if let (Some(cells), Some(rows)) = (summary.cells_at_pressure_cap, summary.curve_rows_at_pressure_cap)
         && (cells > 0 || rows > 0)
     {

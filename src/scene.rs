@@ -427,8 +427,10 @@ pub struct Numerics {
     /// transport) runs every `flow_interval` steps over the time since the last one. Default 2
     /// (20 mm wet at 100 1/s: f_c 37.1, 37.7, 34.9, 33.2 MPa for intervals 1, 2, 5, 10).
     pub flow_interval: u32,
-    /// Steps between two updates of the pore network's geometry (walls and apertures follow
-    /// the particles) and checks of the remesh criterion (>= 1). Default 10.
+    /// Steps between two updates of the pore network's geometry (walls follow the particles)
+    /// and checks of the remesh criterion (>= 1). Default 20 (the wall vectors change by a
+    /// fraction 1e-4 over 20 steps; 5, 10 and 20 give the same pre-peak curves within 1 % on
+    /// the 20 mm wet specimen).
     pub remesh_check_interval: u32,
     /// Rebuild the pore network every this many steps whatever the criterion says; 0 = only
     /// when the criterion asks (the default). For tests and for the accuracy study.
@@ -454,7 +456,7 @@ impl Default for Numerics {
             pressure_solver: p.pressure_solver,
             pressure_tolerance: p.pressure_tolerance,
             flow_interval: p.flow_interval,
-            remesh_check_interval: 10,
+            remesh_check_interval: 20,
             remesh_every: 0,
             debug_perturb_step: 0,
         }

@@ -24,7 +24,7 @@
 //! members and sweeps in triangle order; every floating-point sum runs serially in that order.
 
 use super::geom;
-use super::mesh::{self, fluid_area, Mesh, MeshParams, Packing, BOUNDARY_PLATE_BOTTOM, BOUNDARY_PLATE_TOP, BOUNDARY_RESERVOIR, EDGE_FREE, EDGE_OTHER, EDGE_PLATE_CONTACT, NONE};
+use super::mesh::{fluid_area, self, Mesh, MeshParams, Packing, BOUNDARY_PLATE_BOTTOM, BOUNDARY_PLATE_TOP, BOUNDARY_RESERVOIR, EDGE_FREE, EDGE_OTHER, EDGE_PLATE_CONTACT, NONE};
 use rayon::prelude::*;
 
 /// Channel kinds (`channel_kind`).
@@ -373,7 +373,7 @@ fn disk_crosses_edge(m: &Mesh, t: usize, k: usize) -> bool {
 }
 
 /// Cell of each kept triangle and the number of pore cells.
-fn assign_cells(m: &Mesh, kt: &Kept, model: PoreModel) -> (Vec<u32>, usize) {
+fn assign_cells(m: &Mesh, kt: &Kept, model: PoreModel, area: &[f64]) -> (Vec<u32>, usize) {
     let nk = kt.tri.len();
     let mut joins: Vec<(u32, u32)> = (0..nk)
         .flat_map(|k| (0..3).map(move |e| (k, e)))
@@ -398,7 +398,6 @@ fn assign_cells(m: &Mesh, kt: &Kept, model: PoreModel) -> (Vec<u32>, usize) {
     // a cell whose fluid area is (almost) nothing is no pore: the disks around it overlap (or
     // press into a plate) and its algebraic area is tiny or negative. It joins the neighbour
     // across its widest edge (a free edge or a contact), a few rounds at most
-    let area: Vec<f64> = kt.tri.iter().map(|&t| fluid_area(&m.corners(t as usize), m.tri[t as usize].map(|q| m.vr[q as usize]))).collect();
     for _ in 0..4 {
         let mut ca = vec![0.0; n];
         for k in 0..nk {
@@ -546,7 +545,17 @@ fn channels(m: &Mesh, p: &Packing, np: &NetworkParams, kt: &Kept, cell: &[u32], 
 pub fn network_from_mesh(m: &Mesh, p: &Packing, np: &NetworkParams) -> Network {
     let kt = kept_triangles(m);
     let nk = kt.tri.len();
-    let (cell, npore) = assign_cells(m, &kt, np.pore_model);
+    let areas: Vec<(f64, f64)> = (0..nk)
+        .into_par_iter()
+        .map(|k| {
+            let t = kt.tri[k] as usize;
+            let c = m.corners(t);
+            let v = m.tri[t];
+            (geom::tri_area_signed(&c), fluid_area(&c, v.map(|q| m.vr[q as usize])))
+        })
+        .collect();
+    let fluid: Vec<f64> = areas.iter().map(|a| a.1).collect();
+    let (cell, npore) = assign_cells(m, &kt, np.pore_model, &fluid);
     let (flags, res_side) = boundary_flags(m, &kt);
     // reservoirs: one per open side that an outline contact opens to, after the pore cells
     let used: u32 = res_side.iter().flatten().fold(0, |a, &s| a | s) & np.mesh.open_sides;
@@ -569,15 +578,7 @@ pub fn network_from_mesh(m: &Mesh, p: &Packing, np: &NetworkParams) -> Network {
     };
     net.tri_vertex = kt.tri.iter().map(|&t| m.tri[t as usize]).collect();
     net.tri_cell = cell.clone();
-    let areas: Vec<(f64, f64)> = (0..nk)
-        .into_par_iter()
-        .map(|k| {
-            let t = kt.tri[k] as usize;
-            let c = m.corners(t);
-            let v = m.tri[t];
-            (geom::tri_area_signed(&c), mesh::fluid_area(&c, v.map(|q| m.vr[q as usize])))
-        })
-        .collect();
+
     (net.tri_area0, net.tri_fluid_area) = areas.into_iter().unzip();
     cell_geometry(&mut net, m, &kt, &flags, npore, &sides);
     let ch = channels(m, p, np, &kt, &cell, &res_side, &reservoir);
@@ -841,45 +842,54 @@ pub struct GeometryCheck {
 /// collapsed: the mesh no longer describes the pore space there and must be rebuilt.
 pub const COLLAPSE: f64 = 0.1;
 
-/// What one kept triangle contributes, per corner / edge k: the corner arc's chord vector
-/// t R(r_k (u_k + u_{k+2})) (a particle corner), the edge's vector t R(d_k u_k) (a plate edge),
-/// the sweep vector t R((d_k - r_k - r_{k+1}) u_k) and the weight of the edge's second vertex
-/// (r_k + d_k - r_{k+1}) / (2 d_k); and the triangle's signed area.
+/// One kept triangle at the current positions: per edge k the unit vector u_k from v[k] to
+/// v[k+1] and its length d_k, per corner the radius, and the signed area.
 #[derive(Clone, Copy, Default)]
 struct TriGeometry {
-    corner: [[f64; 2]; 3],
-    edge: [[f64; 2]; 3],
-    sweep: [[f64; 3]; 3],
+    u: [[f64; 2]; 3],
+    d: [f64; 3],
+    r: [f64; 3],
     area: f64,
+}
+
+impl TriGeometry {
+    /// Corner k's arc chord vector t R(r_k (u_k + u_{k+2})), R(x, y) = (y, -x).
+    #[inline]
+    fn corner(&self, k: usize, t: f64) -> [f64; 2] {
+        let (u, up, r) = (self.u[k], self.u[(k + 2) % 3], self.r[k]);
+        [t * r * (u[1] + up[1]), -t * r * (u[0] + up[0])]
+    }
+    /// Edge k's vector t R(d_k u_k) (a plate edge).
+    #[inline]
+    fn edge(&self, k: usize, t: f64) -> [f64; 2] {
+        let (u, d) = (self.u[k], self.d[k]);
+        [t * d * u[1], -t * d * u[0]]
+    }
+    /// Edge k's sweep vector t R((d_k - r_k - r_{k+1}) u_k) and the weight of its second
+    /// vertex (r_k + d_k - r_{k+1}) / (2 d_k).
+    #[inline]
+    fn sweep(&self, k: usize, t: f64) -> ([f64; 2], f64) {
+        let (u, d, ra, rb) = (self.u[k], self.d[k], self.r[k], self.r[(k + 1) % 3]);
+        let len = t * (d - ra - rb);
+        ([len * u[1], -len * u[0]], if d > 0.0 { (ra + d - rb) / (2.0 * d) } else { 0.5 })
+    }
 }
 
 fn tri_geometry(net: &Network, t: usize, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2]) -> TriGeometry {
     let v = net.tri_vertex[t];
     let mut c = [[0.0; 2]; 3];
-    let mut rr = [0.0; 3];
+    let mut g = TriGeometry::default();
     for k in 0..3 {
-        (c[k], rr[k]) = net.vertex(v[k], x, y, r, plates);
+        (c[k], g.r[k]) = net.vertex(v[k], x, y, r, plates);
     }
-    let mut u = [[0.0; 2]; 3];
-    let mut d = [0.0; 3];
     for k in 0..3 {
         let (ex, ey) = (c[(k + 1) % 3][0] - c[k][0], c[(k + 1) % 3][1] - c[k][1]);
-        d[k] = (ex * ex + ey * ey).sqrt();
-        if d[k] > 0.0 {
-            u[k] = [ex / d[k], ey / d[k]];
+        g.d[k] = (ex * ex + ey * ey).sqrt();
+        if g.d[k] > 0.0 {
+            g.u[k] = [ex / g.d[k], ey / g.d[k]];
         }
     }
-    let t_th = net.thickness;
-    let rot = |v: [f64; 2]| [t_th * v[1], -t_th * v[0]];
-    let mut g = TriGeometry { area: geom::tri_area_signed(&c), ..Default::default() };
-    for k in 0..3 {
-        let up = u[(k + 2) % 3];
-        g.corner[k] = rot([rr[k] * (u[k][0] + up[0]), rr[k] * (u[k][1] + up[1])]);
-        g.edge[k] = rot([d[k] * u[k][0], d[k] * u[k][1]]);
-        let (ra, rb) = (rr[k], rr[(k + 1) % 3]);
-        let s = rot([(d[k] - ra - rb) * u[k][0], (d[k] - ra - rb) * u[k][1]]);
-        g.sweep[k] = [s[0], s[1], if d[k] > 0.0 { (ra + d[k] - rb) / (2.0 * d[k]) } else { 0.5 }];
-    }
+    g.area = geom::tri_area_signed(&c);
     g
 }
 
@@ -895,43 +905,43 @@ pub fn update_geometry(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], plate
     let nw = net.wall_owner.len();
     // per wall: force vector a (its corner arcs, or its plate edges) and rate vector r = a + its
     // sweep shares
-    let one = |w: usize| -> [f64; 4] {
+    let t_th = net.thickness;
+    let one = |w: usize| -> [f64; 2] {
         let owner = net.wall_owner[w];
         let mut a = [0.0, 0.0];
         for &it in &net.wall_member[net.wall_member_start[w] as usize..net.wall_member_start[w + 1] as usize] {
-            let g = &geo[(it / 3) as usize];
-            let v = if owner < n { g.corner[(it % 3) as usize] } else { g.edge[(it % 3) as usize] };
+            let (g, k) = (&geo[(it / 3) as usize], (it % 3) as usize);
+            let v = if owner < n { g.corner(k, t_th) } else { g.edge(k, t_th) };
             a[0] += v[0];
             a[1] += v[1];
         }
-        let mut rv = a;
         for &code in &net.wall_sweep[net.wall_sweep_start[w] as usize..net.wall_sweep_start[w + 1] as usize] {
             let it = net.sweep_item[(code / 8) as usize];
-            let s = geo[(it / 3) as usize].sweep[(it % 3) as usize];
-            let f = if code & 4 == 0 { 1.0 - s[2] } else { s[2] };
+            let (s, wb) = geo[(it / 3) as usize].sweep((it % 3) as usize, t_th);
+            let f = if code & 4 == 0 { 1.0 - wb } else { wb };
             if code & 1 != 0 {
-                rv[0] += f * s[0];
+                a[0] += f * s[0];
             }
             if code & 2 != 0 {
-                rv[1] += f * s[1];
+                a[1] += f * s[1];
             }
         }
-        [a[0], a[1], rv[0], rv[1]]
+        a
     };
-    let mut wv: Vec<[f64; 4]> = Vec::new();
+    let mut wv: Vec<[f64; 2]> = Vec::new();
     super::map_into(&mut wv, nw, one);
     // forces use the rate vectors too: the fluid's power on the particles then equals
     // -sum (p - p0) dV/dt exactly (the coupling is symmetric and conserves energy); a sweep on
     // an edge between two cells pushes its end particles with the pressure difference across
     // it, which the exchange keeps small
     for (w, v) in wv.iter().enumerate() {
-        net.wall_ax[w] = v[2];
-        net.wall_ay[w] = v[3];
+        net.wall_ax[w] = v[0];
+        net.wall_ay[w] = v[1];
     }
     for k in 0..nw {
         let v = wv[net.cell_wall[k] as usize];
-        net.wall_rx[k] = v[2];
-        net.wall_ry[k] = v[3];
+        net.wall_rx[k] = v[0];
+        net.wall_ry[k] = v[1];
     }
     // T2T widths: the current gap of the edge
     for c in 0..net.n_channels() {

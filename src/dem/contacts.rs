@@ -160,9 +160,14 @@ fn kernel_block(b: BlockMut<'_>, inp: &KernelIn<'_>) -> Vec<Break> {
         let bi = &bodies[q];
         let li = q - p0;
         let (mut sx, mut sy, mut st) = (fx[li], fy[li], torque[li]);
-        for k in ka..kb {
-            let l = k - k0;
-            let j = inp.j[k] as usize;
+        // run views of equal length: no per-element bounds checks on the interaction arrays
+        let (la, lb) = (ka - k0, kb - k0);
+        let (js, kn, ks) = (&inp.j[ka..kb], &inp.kn[ka..kb], &inp.ks[ka..kb]);
+        let (tensile, shear_limit) = (&inp.tensile[ka..kb], &inp.shear_limit[ka..kb]);
+        let (kind, shear, d_ref, normal) = (&mut kind[la..lb], &mut shear[la..lb], &mut d_ref[la..lb], &mut normal[la..lb]);
+        for l in 0..kb - ka {
+            let k = ka + l;
+            let j = js[l] as usize;
             let bj = &bodies[j];
             let (ri, rj) = (bi.r, bj.r);
             let dx = bj.x - bi.x;
@@ -201,14 +206,14 @@ fn kernel_block(b: BlockMut<'_>, inp: &KernelIn<'_>) -> Vec<Break> {
             let inv = 1.0 / d;
             let (nx, ny) = (dx * inv, dy * inv);
             let (tx, ty) = (-ny, nx);
-            let mut f_n = inp.kn[k] * (d_ref[l] - d);
+            let mut f_n = kn[l] * (d_ref[l] - d);
             let vt = (bj.vx - bi.vx) * tx + (bj.vy - bi.vy) * ty - (bi.omega * ri + bj.omega * rj);
-            let mut f_s = shear[l] - inp.ks[k] * (vt * dt);
+            let mut f_s = shear[l] - ks[l] * (vt * dt);
             if kd == Kind::Bond as u32 {
-                if f_n < -inp.tensile[k] {
+                if f_n < -tensile[l] {
                     kd = Kind::Broken as u32;
                     broke.push(Break { index: k as u32, mode: 0 });
-                } else if f_s.abs() > inp.shear_limit[k] + f_n * tan_mu {
+                } else if f_s.abs() > shear_limit[l] + f_n * tan_mu {
                     kd = Kind::Broken as u32;
                     broke.push(Break { index: k as u32, mode: 1 });
                 }

@@ -8,7 +8,6 @@
 
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion, Throughput};
 use mesofrac::dem::collide::{self, CollideScratch};
-use mesofrac::dem::gather::{ForceLayout, ParticleForces};
 use mesofrac::dem::law::ContactLaw;
 use mesofrac::dem::{bodies, contacts};
 use mesofrac::replay::hash;
@@ -95,13 +94,10 @@ fn bench_stages(c: &mut Criterion) {
     g.bench_function("contact_kernel", |b| {
         let mut body = Vec::new();
         bodies::pack(&job.state.particles, &mut body);
+        let (mut out, mut normal) = (Vec::new(), Vec::new());
         let mut inter = job.state.interactions.clone();
-        let layout = ForceLayout::new(body.len(), &inter);
-        let (mut acc, mut halo, mut normal) = (ParticleForces::default(), Vec::new(), Vec::new());
         b.iter(|| {
-            one.install(|| {
-                black_box(contacts::compute(&body, &mut inter, &layout, law.tan_friction, 0.0, &mut acc, &mut halo, &mut normal).len())
-            })
+            one.install(|| black_box(contacts::compute(&body, &mut inter, law.tan_friction, 0.0, &mut out, &mut normal).len()))
         })
     });
     g.bench_function("snapshot_archive_and_hash", |b| {

@@ -6,18 +6,16 @@
 //!
 //! Order of a dry step (forces at time t from positions at t and velocities at t - dt/2):
 //! 1. `collide`   - rebuild the contact list if any particle moved more than half the skin;
-//! 2. `contacts`  - bond/contact forces scattered into per-particle sums in fixed blocks
-//!                  (`dem::contacts`), bond failure (records broken bonds);
-//! 3. `integrate` - completes each particle's force in a fixed order (cross-block halo, plates,
-//!                  fluid; `dem::gather`), then damping and leapfrog for free particles, in one
-//!                  pass;
+//! 2. `contacts`  - bond/contact forces, bond failure (records broken bonds);
+//! 3. `integrate` - per-particle force sums in a fixed order with the plates (`dem::gather`),
+//!                  then damping and leapfrog for free particles, in one pass;
 //! 4. `clumps`    - rigid clumps from their members' forces (only with rigid aggregates);
 //! 5. `plates`    - move the top plate, book its work;
 //! 6. `monitor`   - step counter, time, stress, peak, stop rules, stability guard.
 
-use crate::dem::collide::{self, CollideScratch};
-use crate::dem::contacts;
-use crate::dem::gather::{self, ForceLayout, HaloEntry, ParticleForces, PlateForces};
+use crate::dem::collide::{self, Adjacency, CollideScratch};
+use crate::dem::contacts::{self, PairForce};
+use crate::dem::gather::{self, ParticleForces, PlateForces};
 use crate::dem::law::ContactLaw;
 use crate::dem::loading::{self, LoadingParams, Observation, Stop};
 use crate::dem::bodies::{self, Body};
@@ -128,16 +126,14 @@ impl StageTimers {
 /// Scratch memory: rebuildable from the state at any time.
 #[derive(Default)]
 struct Scratch {
-    /// Per-particle interaction ranges and halo slots of the force kernel.
-    layout: ForceLayout,
-    /// The layout matches the interaction list.
-    layout_valid: bool,
+    adjacency: Adjacency,
+    /// The adjacency matches the interaction list.
+    adjacency_valid: bool,
     /// The kinematics pack matches the particles.
     bodies_valid: bool,
     bodies: Vec<Body>,
     collide: CollideScratch,
-    /// Cross-block contributions of the last kernel pass.
-    halo: Vec<HaloEntry>,
+    pair: Vec<PairForce>,
     normal: Vec<f64>,
     forces: ParticleForces,
     clumps: clumps::ClumpScratch,
@@ -240,7 +236,7 @@ impl Pipeline {
 
     /// Forces the rebuild of all scratch (after the state was replaced or edited from outside).
     pub fn invalidate(&mut self) {
-        self.scratch.layout_valid = false;
+        self.scratch.adjacency_valid = false;
         self.scratch.bodies_valid = false;
         self.scratch.clumps = clumps::ClumpScratch::default();
     }
@@ -299,16 +295,16 @@ impl Pipeline {
                 if disp2 > half * half {
                     collide::rebuild(&mut s.particles, &mut s.interactions, &self.law, self.params.skin, &mut sc.collide);
                     s.counters.rebuilds += 1;
-                    sc.layout_valid = false;
+                    sc.adjacency_valid = false;
                     sc.max_disp2 = Some(0.0);
                 }
-                if !sc.layout_valid {
-                    sc.layout.build(s.particles.len(), &s.interactions);
+                if !sc.adjacency_valid {
+                    sc.adjacency.build(s.particles.len(), &s.interactions);
                     sc.class_counts = [0; 3];
                     for &c in &s.interactions.class {
                         sc.class_counts[c as usize] += 1;
                     }
-                    sc.layout_valid = true;
+                    sc.adjacency_valid = true;
                 }
                 if !sc.bodies_valid {
                     bodies::pack(&s.particles, &mut sc.bodies);
@@ -319,11 +315,9 @@ impl Pipeline {
                 let breaks = contacts::compute(
                     &sc.bodies,
                     &mut s.interactions,
-                    &sc.layout,
                     self.law.tan_friction,
                     dt,
-                    &mut sc.forces,
-                    &mut sc.halo,
+                    &mut sc.pair,
                     &mut sc.normal,
                 );
                 self.last_breaks = breaks.len();
@@ -345,8 +339,8 @@ impl Pipeline {
             Stage::Integrate => {
                 sc.strain = s.strain();
                 let inp = gather::ForceInputs {
-                    layout: &sc.layout,
-                    halo: &sc.halo,
+                    adj: &sc.adjacency,
+                    pair: &sc.pair,
                     plates: (s.plates.active != 0).then_some((s.plates.top_y, s.plates.bottom_y)),
                     plate_young: self.law.plate_young,
                     external: sc.fluid_forces.as_ref().map(|f| gather::External { fx: &f.fx, fy: &f.fy }),

@@ -77,12 +77,11 @@ fn two_particle_period_and_energy() {
 }
 
 fn kernel(s: &mut State) -> (Vec<contacts::Break>, Vec<f64>) {
-    let (mut acc, mut halo, mut normal) = (mesofrac::dem::gather::ParticleForces::default(), Vec::new(), Vec::new());
+    let (mut out, mut normal) = (Vec::new(), Vec::new());
     let tan = mesofrac::dem::law::ContactLaw::from_scene(&mortar_scene(0.0)).tan_friction;
     let mut bodies = Vec::new();
     mesofrac::dem::bodies::pack(&s.particles, &mut bodies);
-    let layout = mesofrac::dem::gather::ForceLayout::new(bodies.len(), &s.interactions);
-    let b = contacts::compute(&bodies, &mut s.interactions, &layout, tan, s.counters.dt, &mut acc, &mut halo, &mut normal);
+    let b = contacts::compute(&bodies, &mut s.interactions, tan, s.counters.dt, &mut out, &mut normal);
     (b, normal)
 }
 

@@ -12,6 +12,48 @@ use super::CHUNK;
 use crate::state::{BondClass, Interactions, Kind, Particles, NO_CLUMP};
 use rayon::prelude::*;
 
+/// Per-particle list of interactions (CSR), rebuilt with the interaction list.
+/// Entry = interaction index, with `SIDE_J` set when the particle is the pair's j.
+#[derive(Clone, Debug, Default)]
+pub struct Adjacency {
+    pub start: Vec<u32>,
+    pub entries: Vec<u32>,
+}
+
+/// Flag bit in `Adjacency::entries`: the particle is `j` of the interaction.
+pub const SIDE_J: u32 = 1 << 31;
+
+impl Adjacency {
+    /// Builds the CSR from the sorted interaction list; entries of a particle are in
+    /// ascending interaction index.
+    pub fn build(&mut self, n: usize, c: &Interactions) {
+        self.start.clear();
+        self.start.resize(n + 1, 0);
+        for k in 0..c.len() {
+            self.start[c.i[k] as usize + 1] += 1;
+            self.start[c.j[k] as usize + 1] += 1;
+        }
+        for p in 0..n {
+            self.start[p + 1] += self.start[p];
+        }
+        self.entries.clear();
+        self.entries.resize(self.start[n] as usize, 0);
+        let mut fill: Vec<u32> = self.start[..n].to_vec();
+        for k in 0..c.len() {
+            let (i, j) = (c.i[k] as usize, c.j[k] as usize);
+            self.entries[fill[i] as usize] = k as u32;
+            fill[i] += 1;
+            self.entries[fill[j] as usize] = k as u32 | SIDE_J;
+            fill[j] += 1;
+        }
+    }
+    /// Interactions of particle p.
+    #[inline]
+    pub fn of(&self, p: usize) -> &[u32] {
+        &self.entries[self.start[p] as usize..self.start[p + 1] as usize]
+    }
+}
+
 /// Scratch of the rebuild (kept to avoid allocation).
 #[derive(Default, Debug, Clone)]
 pub struct CollideScratch {

@@ -5,16 +5,15 @@
 //! estimate. (SPEC.md writes `- alpha_d sign(F_w v_w) |F_w|`, which amplifies negative forces;
 //! MODEL_NOTES.md and YADE have the form used here.) Then v(t + dt/2) = v(t - dt/2) + dt F/m
 //! and x(t + dt) = x(t) + dt v(t + dt/2). Prescribed components (`fixity`) keep their velocity.
-//! The pass first completes each particle's force (`super::gather`: the kernel's accumulator,
-//! halo slots, plates, external), fused here to save a pass over memory. Clump members are
-//! skipped (`super::clumps` moves them, after this pass).
+//! The pass first gathers each particle's force (`super::gather`), fused here to save a pass
+//! over memory. Clump members are skipped (`super::clumps` moves them, after this pass).
 //!
 //! Determinism: per-particle updates; kinetic energy and plate forces are summed per fixed
 //! chunk and the chunks combined serially; the max displacement is an exact max.
 
 use super::bodies::Body;
-use super::gather::{particle_force, ForceInputs, ParticleForces, PlateForces, BLOCK};
-use super::sign;
+use super::gather::{particle_force, ForceInputs, ParticleForces, PlateForces};
+use super::{sign, CHUNK};
 use crate::state::particles::fix;
 use crate::state::{Particles, NO_CLUMP};
 use rayon::prelude::*;
@@ -37,39 +36,37 @@ pub struct PassTotals {
     pub plates: PlateForces,
 }
 
-/// One pass over the particles: completes each particle's force from the kernel's accumulator
-/// in `f` (the total is left in `f` for clumps and outputs), then damps and advances the free
-/// ones (state and kinematics pack alike).
+/// One pass over the particles: gathers each particle's force (kept in `f` for clumps and
+/// outputs), then damps and advances the free ones (state and kinematics pack alike).
 pub fn integrate(p: &mut Particles, bodies: &mut [Body], inp: &ForceInputs<'_>, f: &mut ParticleForces, dt: f64, alpha: f64) -> PassTotals {
-    debug_assert_eq!(f.fx.len(), p.len());
+    f.resize(p.len());
     let (mass, inertia, fixity, clump, phase, radius) = (&p.mass, &p.inertia, &p.fixity, &p.clump, &p.phase, &p.radius);
     let (x_ref, y_ref) = (&p.x_ref, &p.y_ref);
     let parts: Vec<PassTotals> = p
         .x
-        .par_chunks_mut(BLOCK)
-        .zip(p.y.par_chunks_mut(BLOCK))
-        .zip(p.theta.par_chunks_mut(BLOCK))
-        .zip(p.vx.par_chunks_mut(BLOCK))
-        .zip(p.vy.par_chunks_mut(BLOCK))
-        .zip(p.omega.par_chunks_mut(BLOCK))
-        .zip(bodies.par_chunks_mut(BLOCK))
-        .zip(f.fx.par_chunks_mut(BLOCK))
-        .zip(f.fy.par_chunks_mut(BLOCK))
-        .zip(f.torque.par_chunks_mut(BLOCK))
+        .par_chunks_mut(CHUNK)
+        .zip(p.y.par_chunks_mut(CHUNK))
+        .zip(p.theta.par_chunks_mut(CHUNK))
+        .zip(p.vx.par_chunks_mut(CHUNK))
+        .zip(p.vy.par_chunks_mut(CHUNK))
+        .zip(p.omega.par_chunks_mut(CHUNK))
+        .zip(bodies.par_chunks_mut(CHUNK))
+        .zip(f.fx.par_chunks_mut(CHUNK))
+        .zip(f.fy.par_chunks_mut(CHUNK))
+        .zip(f.torque.par_chunks_mut(CHUNK))
         .enumerate()
         .map(|(ch, (((((((((x, y), th), vx), vy), w), bd), ffx), ffy), ftq))| {
-            let base = ch * BLOCK;
+            let base = ch * CHUNK;
             let m = x.len();
             // equal-length chunk views: no per-element bounds checks in the loop
             let (y, th, vx, vy, w, bd) = (&mut y[..m], &mut th[..m], &mut vx[..m], &mut vy[..m], &mut w[..m], &mut bd[..m]);
             let (ffx, ffy, ftq) = (&mut ffx[..m], &mut ffy[..m], &mut ftq[..m]);
             let (mass, inertia, fixity, clump) = (&mass[base..base + m], &inertia[base..base + m], &fixity[base..base + m], &clump[base..base + m]);
             let (phase, radius, x_ref, y_ref) = (&phase[base..base + m], &radius[base..base + m], &x_ref[base..base + m], &y_ref[base..base + m]);
-            let _span = crate::spans::chunk("integrate", ch);
             let mut t = PassTotals::default();
             for l in 0..m {
                 let q = base + l;
-                let (force, pf) = particle_force(q, [ffx[l], ffy[l], ftq[l]], y[l], radius[l], phase[l], inp);
+                let (force, pf) = particle_force(q, y[l], radius[l], phase[l], inp);
                 t.plates.top += pf.top;
                 t.plates.bottom += pf.bottom;
                 (ffx[l], ffy[l], ftq[l]) = (force[0], force[1], force[2]);

@@ -3,7 +3,7 @@
 //!
 //! Determinism: every random draw comes from `rand_pcg::Pcg64` streams derived from the scene
 //! seed (one stream per sub-generator, so changing the aggregates does not move the particles);
-//! particles are sorted into a canonical spatial order (a Hilbert curve, then y, x, id).
+//! particles are sorted into a canonical spatial order (row-major cells, then y, x, id).
 
 pub mod csv;
 pub mod image;
@@ -247,11 +247,24 @@ impl Specimen {
         self.x.is_empty()
     }
 
-    /// Canonical spatial order: along a Hilbert curve (`crate::state::order`), then y, x,
-    /// original index. Keeps neighbours close in memory in every direction.
+    /// Canonical spatial order: row-major cells of size 2 r_max, then y, x, original index.
+    /// Keeps neighbours close in memory.
     pub fn sort_spatially(&mut self) {
-        let rmin = self.r.iter().cloned().fold(f64::MAX, f64::min);
-        let idx = crate::state::order::hilbert_order(&self.x, &self.y, rmin);
+        let n = self.len();
+        if n == 0 {
+            return;
+        }
+        let rmax = self.r.iter().cloned().fold(0.0, f64::max);
+        let xmin = self.x.iter().cloned().fold(f64::MAX, f64::min);
+        let ymin = self.y.iter().cloned().fold(f64::MAX, f64::min);
+        let cell = 4.0 * rmax;
+        let mut idx: Vec<usize> = (0..n).collect();
+        let key = |k: usize| {
+            let cy = ((self.y[k] - ymin) / cell) as u64;
+            let cx = ((self.x[k] - xmin) / cell) as u64;
+            (cy, cx, self.y[k].to_bits(), self.x[k].to_bits(), k)
+        };
+        idx.sort_by_key(|&k| key(k));
         let perm = |v: &Vec<f64>| idx.iter().map(|&k| v[k]).collect::<Vec<f64>>();
         let permu = |v: &Vec<u32>| idx.iter().map(|&k| v[k]).collect::<Vec<u32>>();
         self.x = perm(&self.x);

@@ -6,14 +6,12 @@
 //!
 //! Invariants (DETERMINISM.md):
 //! - only `u32`, `u64` and `f64` in serialized state;
-//! - particles are stored in a canonical order fixed at creation (along a Hilbert curve,
-//!   `order`);
+//! - particles are stored in a canonical order fixed at creation (spatially sorted);
 //! - interactions are sorted by `(i, j)` with `i < j`, always;
 //! - the record of broken bonds is appended in step order, then interaction order.
 
 pub mod clumps;
 pub mod interactions;
-pub mod order;
 pub mod particles;
 pub mod plates;
 

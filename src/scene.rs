@@ -407,7 +407,8 @@ pub struct Numerics {
     pub dt: f64,
     /// alpha_d, local non-viscous damping [-], in [0, 1). Default 0.05.
     pub damping: f64,
-    /// Fluid remesh distance, fraction of radius_min [-]. Default 0.1.
+    /// Fluid remesh distance, fraction of radius_min [-]: the pore network is rebuilt when one
+    /// of its contacts opened by more than this or a contact it does not know closed. Default 0.1.
     pub remesh_distance: f64,
     /// Fluid remesh after this many more broken bonds since the last mesh; 0 = broken bonds
     /// alone never remesh (the S2S apertures follow the DEM opening at every flow solve).
@@ -428,9 +429,9 @@ pub struct Numerics {
     /// (20 mm wet at 100 1/s: f_c 37.1, 37.7, 34.9, 33.2 MPa for intervals 1, 2, 5, 10).
     pub flow_interval: u32,
     /// Steps between two updates of the pore network's geometry (walls follow the particles)
-    /// and checks of the remesh criterion (>= 1). Default 20 (the wall vectors change by a
-    /// fraction 1e-4 over 20 steps; 5, 10 and 20 give the same pre-peak curves within 1 % on
-    /// the 20 mm wet specimen).
+    /// and checks of the remesh criterion (>= 1). Default 10 (5, 10 and 20 give the same
+    /// pre-peak curves within 1 % on the 20 mm wet specimen, but at 20 the energy guard stops the
+    /// stability map's case with residual_aperture = 1 mm: tests/stability.rs).
     pub remesh_check_interval: u32,
     /// Rebuild the pore network every this many steps whatever the criterion says; 0 = only
     /// when the criterion asks (the default). For tests and for the accuracy study.
@@ -456,7 +457,7 @@ impl Default for Numerics {
             pressure_solver: p.pressure_solver,
             pressure_tolerance: p.pressure_tolerance,
             flow_interval: p.flow_interval,
-            remesh_check_interval: 20,
+            remesh_check_interval: 10,
             remesh_every: 0,
             debug_perturb_step: 0,
         }

@@ -303,3 +303,47 @@ fn remesh_keeps_cell_pressures_continuous() {
     let (w1, a1) = new.total_mass();
     assert!((w1 - w0).abs() <= 1e-13 * w0 && (a1 - a0).abs() <= 1e-13 * a0.max(1e-30));
 }
+
+/// Issue 10, "no accuracy given away": the default pore-fluid numerics (flow solve every
+/// `flow_interval` = 2 steps, CG to 1e-10, geometry checked every 10 steps) against the
+/// reference setting (flow solve every step, CG to 1e-12, geometry every step), same dt, on the
+/// calibrated 10 mm wet specimen at 100 1/s. Up to 70 % of the reference peak, the RMS
+/// difference of the stress curves stays within 1 % of the peak and that of the mean excess
+/// pore pressure within 2 % of its largest value. Measured: 0.21 % and 0.54 % (largest single
+/// row 1.45 % and 2.6 %); flow_interval = 50 gives 3.8 % and 6.6 % and fails. RMS, not the
+/// largest row: the run is chaotic once bonds break (one flipped bit in one particle's x at
+/// step 100 moves single rows by 0.4 % here and by 5 % at 80 % of the peak), so a bond that
+/// breaks a step earlier shows as a short wave of about 1 % that says nothing about accuracy.
+#[test]
+fn default_fluid_numerics_follow_the_reference_setting_before_the_peak() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/small_wet_calibrated.toml")).unwrap();
+    let base = Scene::parse(&text, "small_wet_calibrated.toml").unwrap();
+    let defaults = Scene::default().numerics;
+    assert_eq!((base.numerics.flow_interval, base.numerics.remesh_check_interval), (defaults.flow_interval, defaults.remesh_check_interval));
+    let mut reference = base.clone();
+    reference.numerics.flow_interval = 1;
+    reference.numerics.pressure_tolerance = 1e-12;
+    reference.numerics.remesh_check_interval = 1;
+    let curve = |scene: Scene| {
+        let mut j = Job::start(scene, text.clone()).unwrap();
+        j.advance(None, |_| {}).unwrap();
+        j.curve.iter().map(|r| (r.step, r.stress_mpa, r.fluid.unwrap()[0])).collect::<Vec<_>>()
+    };
+    let (r, d) = (curve(reference), curve(base));
+    let peak = r.iter().map(|x| x.1).fold(0.0, f64::max);
+    let p0 = r[0].2;
+    let upto: Vec<_> = r.iter().take_while(|x| x.1 <= 0.7 * peak).collect();
+    let excess = upto.iter().map(|x| (x.2 - p0).abs()).fold(0.0, f64::max);
+    assert!(upto.len() > 100 && excess > 0.5, "{} rows before 70 % of the peak, excess pore pressure {excess} MPa", upto.len());
+    let (mut ss, mut sp, mut ms, mut mp) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for (a, b) in upto.iter().zip(&d) {
+        assert_eq!(a.0, b.0, "curve rows at the same steps (same dt)");
+        let (es, ep) = ((b.1 - a.1) / peak, (b.2 - a.2) / excess);
+        (ss, sp, ms, mp) = (ss + es * es, sp + ep * ep, ms.max(es.abs()), mp.max(ep.abs()));
+    }
+    let n = upto.len() as f64;
+    let (rs, rp) = ((ss / n).sqrt(), (sp / n).sqrt());
+    eprintln!("reference peak {peak:.2} MPa; up to 70 %: stress RMS {:.3} % (largest {:.3} %) of the peak, mean pore pressure RMS {:.3} % (largest {:.3} %) of the max excess {excess:.3} MPa", 100.0 * rs, 100.0 * ms, 100.0 * rp, 100.0 * mp);
+    assert!(rs <= 0.01, "stress curve off the reference by {:.2} % RMS of the peak", 100.0 * rs);
+    assert!(rp <= 0.02, "mean pore pressure off the reference by {:.2} % RMS of its excess", 100.0 * rp);
+}

@@ -1,67 +1,59 @@
-//! Pore fluid of mesofrac (SPEC.md section 5; issues 5 and 6). Self-contained: it only takes
+//! Pore fluid of mesofrac (SPEC.md section 5; issues 5, 6 and 10). Self-contained: it takes
 //! plain slices from the DEM and depends on faer, spade, rayon and rkyv.
 //!
 //! # Stages (one file each)
-//! - `mesh`: points on particle boundaries (spacing `MeshParams::spacing`), at contacts (one
-//!   vertex when touching, the two surface points across a gap, the two circle intersections
-//!   when overlapping) and on the plates; spade Delaunay (`bulk_load_stable`); triangles classed
-//!   solid (all three vertices share an owner particle) or fluid; exact fluid area per triangle
-//!   (triangle minus its exact intersections with the nearby disks); exterior = fluid triangles
-//!   with circumradius > alpha connected to the convex hull through fluid edges (so enclosed
-//!   macropores stay fluid).
-//! - `network`: cells (`Triangle` or `Merged`), T2T and S2S channels with g = w^3 t / (12 L),
-//!   wall vectors (owner, cell) for forces and volume rates; the `Network` SoA (rkyv).
-//! - `permeability`: steady incompressible flow, kappa = Q mu L / (A dp), `calibrate_w0`.
-//! - `remesh`: `needs_remesh` (pure function) and the conservative area-overlap `transfer`.
+//! - `mesh`: constrained Delaunay triangulation (spade) of the particle centres, every DEM
+//!   contact a constraint edge, plus plate vertices; the exterior removed by a flood from the
+//!   hull across gaps wider than `MeshParams::alpha`. One vertex per particle, so a rebuild is
+//!   one triangulation of n points.
+//! - `network`: cells (`PoreModel::Merged`: a face of the contact graph, one pore; or
+//!   `Triangle`), reservoir cells for drained outline sides, S2S channels across contacts and
+//!   T2T channels across free edges with g = w^3 t / (12 L); the fluid area of a triangle in
+//!   closed form (triangle minus its corner sectors); wall vectors (corner arc chords, plate
+//!   edges, edge sweeps) that give both the exact volume rate dV/dt = sum a . v and the
+//!   pressure forces; `update_geometry` keeps them on the moving particles between rebuilds.
+//! - `remesh`: the rebuild criterion (`topology_changed`: collapsed triangle, separated or new
+//!   contact) and the transfer to a new network (triangles matched by vertex triple, else exact
+//!   polygon clipping), masses and volumes moved together so cell pressures stay continuous.
 //! - `eos`: water / air equations of state and the per-cell pressure closure.
-//! - `pressure`: `SpdSolver` (faer sparse Cholesky with symbolic reuse, or Jacobi CG with a
-//!   warm start and a deterministic Cholesky fallback) and the pressure-step system.
-//! - `transport`: explicit upwind phase transport with sub-steps.
-//! - `forces`: fluid forces on particles and plates, cell volume rates.
-//! - `state`: `FluidParams`, `FluidState` (the snapshot part) and the coupled step.
-//! - `geom`: portable trigonometry (no libm, no FMA) and exact clipping kernels.
+//! - `pressure`: the pressure system assembled in CSR row order, `SpdSolver` (CG with Jacobi
+//!   or block-Jacobi preconditioning, warm start, fixed-chunk reductions; or faer's sparse
+//!   Cholesky with symbolic reuse, sequential, as an explicit option).
+//! - `transport`: upwind phase transport, explicit when no cell loses more than half a phase,
+//!   else one implicit sweep in upwind (Kahn) order.
+//! - `forces`: fluid forces on particles and plates and per-cell volume rates.
+//! - `params`: `FluidParams` (the scene's fluid keys in SI units); `state`: `FluidState` (the
+//!   snapshot part); `step`: the coupled step and its `StepScratch` (owned by the pipeline).
+//! - `geom`: portable trigonometry (basic IEEE arithmetic, no FMA) and exact clipping kernels.
 //!
-//! # Coupled step (call once per DEM step, after the DEM has updated positions and the
-//! mid-step velocities)
-//! 1. remesh check: `state.needs_remesh(x, y, remesh_distance, broken_bonds, &fp)`; if due:
-//!    `build_network(&packing, &params)` then `state.remesh(net, x, y, plates, broken, &fp)`
-//!    (masses move by area overlap; volumes restart from the new mesh);
-//! 2. `state.step(&mut solver, vx, vy, plate_vy, dt, &fp)`, which does in order:
-//!    - every step (local, undrained): V += dt dV/dt with dV/dt = sum over wall vectors
-//!      a(owner, cell) . v_owner; drained cells back to p0 (excess content leaves with the
-//!      cell's mix, a deficit is filled with `fp.inflow`); closure p(m_w, m_a, V_eff);
-//!    - every `fp.flow_interval`-th step (exchange, over h = time since the last one):
-//!      fractions, compressibility c = alpha_w / K_w + (1 - alpha_w) / p, upwind mobility
-//!      lambda = alpha_w / mu_w + alpha_a / mu_a; implicit pressure diffusion
-//!      c_i V_i (p_i' - p_i) / h = -sum_j g_ij lambda_ij (p_i' - p_j'), drained cells fixed
-//!      at p0; SPD, solved by Cholesky or CG (increment form, warm start); explicit upwind
-//!      transport over h, split into sub-steps so that no cell loses more than `cfl` of a
-//!      phase per sub-step; drained cells and closure again.
-//!
-//!    The split is first order (Lie); the exchange is implicit, so any interval is stable and
-//!    the interval only sets the accuracy of the inter-cell relaxation (tested on one slit).
-//! 3. `state.forces(&fp)` -> per-particle fx, fy (and plate forces) from (p - p0) on the
-//!    wetted chords; add them to the DEM forces of the next step.
+//! # Coupled step (once per DEM step, after the DEM moved the particles; `step`)
+//! 1. every `remesh_check_interval` steps: `update_geometry`, then the rebuild criterion; if due,
+//!    `build_network` and `FluidState::remesh` (masses and volumes transferred);
+//! 2. `FluidState::step`: a local pass every step (V += dt dV/dt; drained cells back to p0;
+//!    closure p(m_w, m_a, V_eff)) and an exchange every `flow_interval` steps over the time since
+//!    the last one (implicit pressure diffusion c_i V_i (p_i' - p_i) / h = -sum_j T_ij (p_i' -
+//!    p_j'), upwind transport, closure). The exchange is implicit, so the pore fluid sets no
+//!    bound on the time step: a wet run uses the DEM's dt;
+//! 3. `FluidState::forces`: (p - p0) on the wall vectors, added to the next DEM step's forces.
 //!
 //! `fluid_mass_error` for summary.json: `state.mass_error(initial_total_mass)`.
-//! The permeability mode: `build_network` on the fixed particles, then
-//! `permeability(&net, FlowAxis::X, dp, mu, &mut SpdSolver::new(), LinearSolver::Cholesky)`
-//! and `calibrate_w0(&mut net, 4e-16, FlowAxis::X, ...)`.
+//! The permeability mode: `build_network` on the fixed particles, then `permeability` and
+//! `calibrate_w0`.
 //!
 //! # Determinism
-//! - Canonical order everywhere: vertices by (particle, angle index), then contacts, then plate
-//!   points; triangles sorted by their vertex triple (counter-clockwise, smallest first), never
-//!   spade's face order; merged cells numbered by their smallest triangle; channels sorted by
-//!   (cell_a, cell_b, kind, contact); walls by (owner, cell) with stable sorts.
-//! - Parallel work (rayon) only computes per-item values that are collected in order (loops
-//!   over fewer than `PAR_MIN` items run serially, with the same results); every
-//!   floating-point sum runs serially in the stored order (gathers via CSR lists, one output
-//!   per task); CG dot products use fixed chunks of 4096; no float atomics, no HashMap.
-//! - No platform sin/cos/atan2: `geom` uses series with basic IEEE arithmetic; no mul_add.
-//! - The Cholesky uses faer's fixed ordering; the CG start vector (`dp_warm`) is part of the
-//!   state; the CG -> Cholesky fallback depends only on the iteration count.
-//! - `FluidState` (rkyv, only u32/u64/f64 and Vecs of them) holds everything fluid that
-//!   influences the next step; `SpdSolver` is only a cache (results do not depend on it).
+//! - Canonical order everywhere: triangles counter-clockwise with the smallest vertex first,
+//!   sorted by vertex triple (never spade's face order); cells numbered by their smallest
+//!   triangle; channels sorted by (cell_a, cell_b, kind, key); walls by (owner, cell).
+//! - Parallel work (rayon) computes per-item values collected in order (loops under `PAR_MIN`
+//!   items, or on a one-thread pool, run serially with the same results); floating-point sums
+//!   run serially in stored order or over fixed chunks (`pressure::CHUNK`) combined in chunk
+//!   order; no float atomics, no HashMap order.
+//! - No code chosen at run time by CPU features reaches the hashed state under the default CG
+//!   solver (tests/portable_bits.rs replays the wet golden run on emulated CPUs without AVX);
+//!   the Cholesky option runs faer with `Par::Seq` and is recorded in run.json
+//!   (`pressure_solver`, `tied_to_cpu_type`). No platform sin/cos/atan2 (`geom`); no mul_add.
+//! - `FluidState` (rkyv) holds everything fluid that influences the next step, including the CG
+//!   warm start; `StepScratch` and `SpdSolver` are caches (results do not depend on them).
 //! - Mesh and flow states are tested bit-identical with 1 and 3 thread pools.
 pub mod eos;
 pub mod forces;

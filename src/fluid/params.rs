@@ -80,7 +80,7 @@ impl Default for FluidParams {
             inflow: Inflow::Water,
             flow_interval: 1,
             distribution: Distribution::Uniform,
-            remesh_check_interval: 20,
+            remesh_check_interval: 10,
             remesh_every: 0,
         }
     }

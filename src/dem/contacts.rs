@@ -58,6 +58,7 @@ pub fn compute(
         .zip(normal.par_chunks_mut(CHUNK))
         .enumerate()
         .map(|(ch, ((((kind, fs), dref), out), normal))| {
+            let _span = crate::spans::chunk("contacts", ch);
             let base = ch * CHUNK;
             let m = kind.len();
             // chunk views of the read-only arrays, all of length m: lets the compiler drop the

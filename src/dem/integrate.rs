@@ -56,6 +56,7 @@ pub fn integrate(p: &mut Particles, bodies: &mut [Body], inp: &ForceInputs<'_>, 
         .zip(f.torque.par_chunks_mut(CHUNK))
         .enumerate()
         .map(|(ch, (((((((((x, y), th), vx), vy), w), bd), ffx), ffy), ftq))| {
+            let _span = crate::spans::chunk("integrate", ch);
             let base = ch * CHUNK;
             let m = x.len();
             // equal-length chunk views: no per-element bounds checks in the loop

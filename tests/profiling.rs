@@ -1,0 +1,65 @@
+//! Profiling as a feature: `run --profile` writes a Chrome trace (stage spans per step over the
+//! window, per-worker chunk spans, counters per output interval) without changing any state
+//! hash; `mesofrac bench` prints per-stage rates, the machine and a JSON line.
+
+mod common;
+use common::*;
+
+/// The small wet scene (pore fluid: remesh and solver counters), cut to 300 steps, two threads.
+fn scene(dir: &std::path::Path) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/small_wet.toml")).unwrap();
+    let text = text.replace("max_strain = 0.03", "max_strain = 0.03\nmax_steps = 300");
+    assert!(text.contains("max_steps = 300"));
+    write_scene(dir, "s.toml", &text)
+}
+
+/// Exit 0, or the test fails with stderr.
+fn ok(o: &std::process::Output, what: &str) {
+    assert_eq!(o.status.code(), Some(0), "{what}: {}", stderr(o));
+}
+
+#[test]
+fn profiled_run_has_the_hashes_of_a_plain_run_and_a_valid_trace() {
+    let t = tempfile::tempdir().unwrap();
+    let s = scene(t.path());
+    let (plain, prof) = (t.path().join("plain"), t.path().join("prof"));
+    let o = mesofrac(&["run", s.to_str().unwrap(), "--out", plain.to_str().unwrap(), "--quiet", "--threads", "2"]);
+    ok(&o, "plain run");
+    let o = mesofrac(&["run", s.to_str().unwrap(), "--out", prof.to_str().unwrap(), "--quiet", "--threads", "2", "--profile", "--profile-steps", "20", "--profile-from", "100"]);
+    ok(&o, "profiled run");
+    assert_eq!(manifest(&plain), manifest(&prof), "profiling changed a state hash");
+    assert!(!plain.join("profile.json").exists());
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(prof.join("profile.json")).unwrap()).unwrap();
+    let ev = v["traceEvents"].as_array().expect("traceEvents");
+    let spans: Vec<_> = ev.iter().filter(|e| e["ph"] == "X").collect();
+    for stage in ["collide", "contacts", "integrate"] {
+        let n = spans.iter().filter(|e| e["name"] == stage && e["args"]["chunk"].is_null()).count();
+        assert_eq!(n, 20, "{stage}: one span per step of the 20-step window");
+    }
+    assert!(spans.iter().any(|e| !e["args"]["chunk"].is_null()), "per-chunk worker spans");
+    for e in &spans {
+        assert!(e["ts"].as_f64().is_some() && e["dur"].as_f64().unwrap() >= 0.0, "{e}");
+    }
+    let counters: Vec<_> = ev.iter().filter(|e| e["ph"] == "C").collect();
+    // 300 steps at output.every = 50
+    assert!(counters.len() >= 6, "{} counter events", counters.len());
+    let names: std::collections::BTreeSet<_> = counters.iter().map(|e| e["name"].as_str().unwrap().to_string()).collect();
+    assert!(names.len() >= 3, "counters: {names:?}");
+}
+
+#[test]
+fn bench_prints_stage_rates_machine_and_a_json_line() {
+    let o = mesofrac(&["bench", "--size", "1000", "--steps", "20", "--warmup", "5", "--dry-only"]);
+    ok(&o, "bench");
+    let out = stdout(&o);
+    assert!(out.contains("contacts") && out.contains("integrate") && out.contains("total"), "{out}");
+    let line = out.lines().find(|l| l.starts_with('{')).expect("JSON line");
+    let v: serde_json::Value = serde_json::from_str(line).unwrap();
+    assert!(v["machine"]["cores"].as_u64().unwrap() >= 1);
+    let s = &v["scenes"][0];
+    assert_eq!((s["kind"].as_str(), s["steps"].as_u64()), (Some("dry"), Some(20)));
+    assert!(s["particles"].as_u64().unwrap() >= 500);
+    assert!(s["mps"].as_f64().unwrap() > 0.0);
+    let share: f64 = s["stages"].as_array().unwrap().iter().map(|x| x["share"].as_f64().unwrap()).sum();
+    assert!((share - 1.0).abs() < 1e-9, "stage shares sum to {share}");
+}

@@ -66,6 +66,8 @@
 pub mod eos;
 pub mod forces;
 pub mod geom;
+pub mod inertia;
+pub mod lubrication;
 pub mod mesh;
 pub mod network;
 pub mod params;

@@ -202,6 +202,14 @@ impl FluidState {
     pub fn forces(&self, fp: &FluidParams) -> forces::FluidForces {
         forces::fluid_forces(&self.network, &self.pressure, fp.eos.p0)
     }
+
+    /// Water volume fraction of every cell at its current pressure and V_eff, clamped to
+    /// [0, 1], into `out` (its allocation reused).
+    pub fn water_fractions_into(&self, fp: &FluidParams, out: &mut Vec<f64>) {
+        let e = fp.eos;
+        let (wm, am, v, fl, p) = (&self.water_mass, &self.air_mass, &self.volume, &self.volume_floor, &self.pressure);
+        super::map_into(out, self.network.n_cells(), |c| e.fractions(wm[c], am[c], v[c].max(fl[c]), p[c]).0.clamp(0.0, 1.0));
+    }
 }
 
 #[cfg(test)]

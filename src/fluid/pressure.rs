@@ -352,8 +352,14 @@ pub struct System {
 /// `p` the current pressures (Pa). Per row: the channel transmissibilities T = g lambda_upwind
 /// in channel order (diagonal, right-hand side, and the off-diagonal entries of unknown
 /// neighbours in pattern order).
-#[inline(never)]
 pub fn assemble(net: &Network, st: &Structure, coef: &[[f64; 2]], p: &[f64], sys: &mut System) {
+    assemble_with(net, &net.channel_conductance, st, coef, p, sys)
+}
+
+/// `assemble` with the geometric conductances `g` (m^4, per channel) instead of the network's
+/// cubic-law ones (the channel-inertia correction of `inertia::forchheimer_factor`).
+#[inline(never)]
+pub fn assemble_with(net: &Network, g: &[f64], st: &Structure, coef: &[[f64; 2]], p: &[f64], sys: &mut System) {
     let n = st.rows.len();
     sys.diag.resize(n, 0.0);
     sys.b.resize(n, 0.0);
@@ -372,7 +378,7 @@ pub fn assemble(net: &Network, st: &Structure, coef: &[[f64; 2]], p: &[f64], sys
             } else {
                 0.5 * (lc + coef[o][1])
             };
-            let t = net.channel_conductance[k] * lam;
+            let t = g[k] * lam;
             d += t;
             b -= t * (pc - po);
             if st.uid[o] != u32::MAX {

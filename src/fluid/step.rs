@@ -59,6 +59,8 @@ pub struct StepScratch {
     coef: Vec<[f64; 2]>,
     x: Vec<f64>,
     pn: Vec<f64>,
+    /// Per channel: the conductance with the inertial correction (`FluidParams::channel_loss`).
+    g_eff: Vec<f64>,
 }
 
 /// Cell kinds of the local pass.
@@ -210,8 +212,12 @@ impl FluidState {
             let (aw, aa) = e.fractions(wm[c], am[c], veff[c], p[c]);
             [e.compressibility(aw, p[c]) * veff[c] / h, aw.max(0.0) / fp.mu_w + aa.max(0.0) / fp.mu_a]
         });
+        if fp.channel_loss > 0.0 {
+            inertial_conductances(net, &e, fp.channel_loss, &w.coef, wm, am, veff, p, &mut w.g_eff);
+        }
+        let g: &[f64] = if fp.channel_loss > 0.0 { &w.g_eff } else { &net.channel_conductance };
         let st = &w.structure;
-        pressure::assemble(net, st, &w.coef, p, &mut w.system);
+        pressure::assemble_with(net, g, st, &w.coef, p, &mut w.system);
         let dw = &self.dp_warm;
         super::map_into(&mut w.x, st.rows.len(), |i| dw[st.rows[i] as usize]);
         let sys = &w.system;
@@ -225,15 +231,39 @@ impl FluidState {
         let inflow = {
             let (wm, am) = (&mut self.water_mass, &mut self.air_mass);
             if fp.phases == Phases::Water {
-                transport::advect(net, &w.structure.cells, pn, veff, &w.fixed, &mut [wm], &[fp.mu_w], h, &mut w.transport)
+                transport::advect_with(net, g, &w.structure.cells, pn, veff, &w.fixed, &mut [wm], &[fp.mu_w], h, &mut w.transport)
             } else {
-                transport::advect(net, &w.structure.cells, pn, veff, &w.fixed, &mut [wm, am], &[fp.mu_w, fp.mu_a], h, &mut w.transport)
+                transport::advect_with(net, g, &w.structure.cells, pn, veff, &w.fixed, &mut [wm, am], &[fp.mu_w, fp.mu_a], h, &mut w.transport)
             }
         };
         self.boundary_water_in += inflow[0];
         self.boundary_air_in += inflow[1];
         StepInfo { iterations: info.iterations, residual: info.residual, cg_fallback: info.fallback, ..Default::default() }
     }
+}
+
+/// The channels' conductances with entrance and exit losses of coefficient `k` (see
+/// `inertia::forchheimer_factor`): g f, with the Forchheimer number of each channel's cubic-law
+/// flow at the pressures `p` (Pa), the upwind cell's mobility `coef[c][1]` (1/(Pa s)) and mix
+/// density. One value per channel, in channel order.
+#[allow(clippy::too_many_arguments)]
+fn inertial_conductances(net: &super::network::Network, e: &Eos, k: f64, coef: &[[f64; 2]], wm: &[f64], am: &[f64], veff: &[f64], p: &[f64], out: &mut Vec<f64>) {
+    super::map_into(out, net.n_channels(), |q| {
+        let g = net.channel_conductance[q];
+        let (w, l) = (net.channel_width[q], net.channel_length[q]);
+        let [a, b] = net.channel_cells[q];
+        let (a, b) = (a as usize, b as usize);
+        let up = if p[a] >= p[b] { a } else { b };
+        let lambda = coef[up][1];
+        if !(w > 0.0 && l > 0.0 && lambda > 0.0) {
+            return g;
+        }
+        let (aw, aa) = e.fractions(wm[up], am[up], veff[up], p[up]);
+        let rho = aw.clamp(0.0, 1.0) * e.rho_w(p[up]) + aa.clamp(0.0, 1.0) * e.rho_a(p[up]);
+        let u = g * lambda * (p[a] - p[b]).abs() / (w * net.thickness);
+        let fo = super::inertia::forchheimer(super::inertia::reynolds(rho, u, w, 1.0 / lambda), w, l, k);
+        g * super::inertia::forchheimer_factor(fo)
+    });
 }
 
 impl FluidState {

@@ -51,9 +51,8 @@ pub struct TransportWork {
 /// (see the module header); returns the mass that entered from fixed cells, or None (then use
 /// the implicit sweep).
 #[allow(clippy::too_many_arguments)]
-fn explicit(net: &Network, cells: &CellChannels, p: &[f64], v_eff: &[f64], fixed: &[bool], m: &mut Vec<f64>, mu: f64, h: f64, next: &mut Vec<f64>) -> Option<f64> {
+fn explicit(net: &Network, g: &[f64], cells: &CellChannels, p: &[f64], v_eff: &[f64], fixed: &[bool], m: &mut Vec<f64>, mu: f64, h: f64, next: &mut Vec<f64>) -> Option<f64> {
     let nc = net.n_cells();
-    let g = &net.channel_conductance;
     let loss = |c: usize| -> f64 {
         if fixed[c] || m[c] <= 0.0 {
             return 0.0;
@@ -107,14 +106,14 @@ fn explicit(net: &Network, cells: &CellChannels, p: &[f64], v_eff: &[f64], fixed
 
 /// Fills `w.flow` and the in/out lists for the pressures `p`; returns whether anything flows.
 #[inline(never)]
-fn flow_graph(net: &Network, p: &[f64], w: &mut TransportWork) -> bool {
+fn flow_graph(net: &Network, g: &[f64], p: &[f64], w: &mut TransportWork) -> bool {
     let nc = net.n_cells();
     w.flow.clear();
     w.out_start.clear();
     w.out_start.resize(nc + 1, 0);
     w.in_start.clear();
     w.in_start.resize(nc + 1, 0);
-    for (&[a, b], &g) in net.channel_cells.iter().zip(&net.channel_conductance) {
+    for (&[a, b], &g) in net.channel_cells.iter().zip(g) {
         let dp = p[a as usize] - p[b as usize];
         if dp != 0.0 && g > 0.0 {
             let (u, d) = if dp > 0.0 { (a, b) } else { (b, a) };
@@ -171,19 +170,26 @@ fn flow_graph(net: &Network, p: &[f64], w: &mut TransportWork) -> bool {
 /// with the pressures `p` (Pa), effective volumes `v_eff` (m^3); `fixed` cells keep their
 /// content. Returns per phase the mass (kg) that entered from fixed cells (net).
 #[allow(clippy::too_many_arguments)]
-#[inline(never)]
 pub fn advect(net: &Network, cells: &CellChannels, p: &[f64], v_eff: &[f64], fixed: &[bool], masses: &mut [&mut Vec<f64>], mu: &[f64], h: f64, w: &mut TransportWork) -> [f64; 2] {
+    advect_with(net, &net.channel_conductance, cells, p, v_eff, fixed, masses, mu, h, w)
+}
+
+/// `advect` with the geometric conductances `g` (m^4, per channel) instead of the network's
+/// cubic-law ones (the same ones the pressure solve used).
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+pub fn advect_with(net: &Network, g: &[f64], cells: &CellChannels, p: &[f64], v_eff: &[f64], fixed: &[bool], masses: &mut [&mut Vec<f64>], mu: &[f64], h: f64, w: &mut TransportWork) -> [f64; 2] {
     let mut inflow = [0.0; 2];
     let mut done = [false; 2];
     for (ph, m) in masses.iter_mut().enumerate() {
         if m.iter().all(|&v| v == 0.0) {
             done[ph] = true; // nothing of this phase anywhere (e.g. no air in a saturated specimen)
-        } else if let Some(q) = explicit(net, cells, p, v_eff, fixed, m, mu[ph], h, &mut w.next) {
+        } else if let Some(q) = explicit(net, g, cells, p, v_eff, fixed, m, mu[ph], h, &mut w.next) {
             inflow[ph] = q;
             done[ph] = true;
         }
     }
-    if done[..masses.len()].iter().all(|&d| d) || !flow_graph(net, p, w) {
+    if done[..masses.len()].iter().all(|&d| d) || !flow_graph(net, g, p, w) {
         return inflow;
     }
     let TransportWork { flow, out_start, out_list, in_start, in_list, order, carried, .. } = w;

@@ -65,6 +65,8 @@ impl Coupling {
             scene::SaturationDistribution::Capillary => crate::fluid::params::Distribution::Capillary,
             scene::SaturationDistribution::Uniform => crate::fluid::params::Distribution::Uniform,
         };
+        fluid.lubrication = f.lubrication;
+        fluid.channel_loss = f.channel_loss;
         fluid.eos.p0 = scene::P0;
         fluid.eos.p_floor = f.cavitation_pressure;
         fluid.inflow = match f.boundary_fluid {
@@ -157,6 +159,13 @@ impl Coupling {
     /// vectors are reused from step to step).
     pub fn forces_into(&self, s: &State, out: &mut FluidForces) {
         crate::fluid::forces::fluid_forces_into(&s.fluid.network, &s.fluid.pressure, self.fluid.eos.p0, out);
+        if self.fluid.lubrication {
+            let mut wet = Vec::new();
+            s.fluid.water_fractions_into(&self.fluid, &mut wet);
+            let p = &s.particles;
+            let kin = crate::fluid::lubrication::Kinematics { x: &p.x, y: &p.y, vx: &p.vx, vy: &p.vy, r: &p.radius };
+            crate::fluid::lubrication::add_forces(&s.fluid.network, &wet, &kin, self.fluid.mu_w, &mut out.fx, &mut out.fy);
+        }
     }
 
     /// Stage `fluid_remesh`: on check steps brings the network's walls to the current
@@ -197,7 +206,7 @@ pub fn network_params(scene: &Scene) -> NetworkParams {
     let s = &scene.specimen;
     NetworkParams {
         mesh: MeshParams::from_radii(s.radius_min, 0.5 * (s.radius_min + s.radius_max), None),
-        thickness: scene.thickness(),
+        thickness: scene.fluid_depth(),
         residual_aperture: scene.fluid.residual_aperture,
         pore_model: if scene.fluid.pore_model == scene::PoreModel::Merged { PoreModel::Merged } else { PoreModel::Triangle },
     }

@@ -362,6 +362,22 @@ pub struct Fluid {
     /// uniform | capillary: how the initial water of a partial saturation is spread. Uniform
     /// (default): every cell holds alpha_q; capillary: the smallest pores fill first.
     pub saturation_distribution: SaturationDistribution,
+    /// Squeeze-film (lubrication) forces between the particles of every water-filled contact
+    /// slit, F = s_w 3 sqrt(2) pi mu_w t (R*/h)^(3/2) v_n (two parallel cylinders of length t;
+    /// see `fluid::lubrication`). Default false.
+    pub lubrication: bool,
+    /// Entrance and exit loss coefficient K [-] of the channels: the pressure drop of a
+    /// channel becomes 12 mu L u / w^2 + K rho u^2 / 2 (Forchheimer form, see
+    /// `fluid::inertia`); 0 = the cubic law alone. Default 0; about 2.2 for a slit between
+    /// pores (developing flow 0.67, contraction 0.5, expansion 1).
+    pub channel_loss: f64,
+    /// Depth t_f [m] of the fluid domain out of the plane: cell volumes, channel
+    /// conductances and the pressure forces on particle walls are t_f times their per-depth
+    /// values, while the particles keep the specimen thickness t. 0 (default) = t (one grain
+    /// thick, the fluid and the particles share the slab). Pressures do not depend on t_f
+    /// (volumes and conductances both scale with it); the forces on the particles scale by
+    /// t_f / t.
+    pub depth: f64,
 }
 
 impl Default for Fluid {
@@ -378,6 +394,9 @@ impl Default for Fluid {
             cavitation_pressure: crate::fluid::eos::CAVITATION_PRESSURE,
             boundary_fluid: BoundaryFluid::Water,
             saturation_distribution: SaturationDistribution::Uniform,
+            lubrication: false,
+            channel_loss: 0.0,
+            depth: 0.0,
         }
     }
 }
@@ -613,6 +632,15 @@ impl Scene {
         if p.is_absolute() { p.to_path_buf() } else { self.base_dir.join(p) }
     }
 
+    /// Depth t_f [m] of the fluid domain: `fluid.depth`, or the specimen thickness when 0.
+    pub fn fluid_depth(&self) -> f64 {
+        if self.fluid.depth > 0.0 {
+            self.fluid.depth
+        } else {
+            self.thickness()
+        }
+    }
+
     /// Out-of-plane thickness t [m] (default: mean particle diameter).
     pub fn thickness(&self) -> f64 {
         if self.specimen.thickness > 0.0 {
@@ -744,6 +772,8 @@ impl Scene {
         positive("fluid.air_viscosity", f.air_viscosity)?;
         positive("fluid.water_bulk_modulus", f.water_bulk_modulus)?;
         positive("fluid.residual_aperture", f.residual_aperture)?;
+        range("fluid.channel_loss", f.channel_loss, 0.0, 100.0, "a loss coefficient in [0, 100] (0 = cubic law)")?;
+        range("fluid.depth", f.depth, 0.0, 1.0, "a depth in [0, 1] m (0 = the specimen thickness)")?;
         range(
             "fluid.cavitation_pressure",
             f.cavitation_pressure,
@@ -838,6 +868,23 @@ mod tests {
         assert!(e.to_string().contains("preset"), "{e}");
         let e = Scene::parse("[numerics]\ndensity_scaling = 0.5\n", "t").unwrap_err();
         assert!(e.to_string().contains("numerics.density_scaling"), "{e}");
+    }
+
+    #[test]
+    fn fluid_mechanism_keys_default_off_and_are_checked() {
+        let s = Scene::parse("", "t").unwrap();
+        assert!(!s.fluid.lubrication);
+        assert_eq!(s.fluid.channel_loss, 0.0);
+        assert_eq!(s.fluid.depth, 0.0);
+        assert_eq!(s.fluid_depth(), s.thickness(), "depth 0 = the specimen thickness");
+        let s = Scene::parse("[fluid]\nlubrication = true\nchannel_loss = 2.2\ndepth = 1.0\n", "t").unwrap();
+        assert!(s.fluid.lubrication);
+        assert_eq!(s.fluid.channel_loss, 2.2);
+        assert_eq!(s.fluid_depth(), 1.0);
+        let e = Scene::parse("[fluid]\nchannel_loss = -1\n", "t").unwrap_err();
+        assert!(e.to_string().contains("fluid.channel_loss"), "{e}");
+        let e = Scene::parse("[fluid]\ndepth = -0.1\n", "t").unwrap_err();
+        assert!(e.to_string().contains("fluid.depth"), "{e}");
     }
 
     #[test]

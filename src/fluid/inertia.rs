@@ -47,7 +47,7 @@ pub fn womersley(w: f64, omega: f64, rho: f64, mu: f64) -> f64 {
 }
 
 /// Secant factor f in (0, 1] of a slit's cubic-law conductance when the entrance and exit
-/// losses are added (`fluid.channel_inertia`): with dp = a u + b u^2 (a = 12 mu L / w^2 the
+/// losses are added (scene key `fluid.channel_loss`): with dp = a u + b u^2 (a = 12 mu L / w^2 the
 /// Poiseuille resistance per speed, b = K rho / 2), the speed a pressure drop dp drives is
 /// u = f dp / a, f = 2 / (1 + sqrt(1 + 4 Fo_v)), where Fo_v = b (dp / a) / a is the
 /// Forchheimer number of the cubic-law speed dp / a (`forchheimer` of that speed).
@@ -160,7 +160,7 @@ mod tests {
     #[test]
     fn numbers_of_a_poiseuille_slit() {
         // water in a 10 um slit, 0.4 mm long, 1 MPa: u = w^2 dp / (12 mu L) = 20.83 m/s
-        let (w, l, mu, rho, dp) = (10e-6, 0.4e-3, 1e-3, 1000.0, 1e6);
+        let (w, l, mu, rho, dp): (f64, f64, f64, f64, f64) = (10e-6, 0.4e-3, 1e-3, 1000.0, 1e6);
         let u = w * w * dp / (12.0 * mu * l);
         assert!((u - 20.833333333333332).abs() < 1e-12);
         let re = reynolds(rho, u, w, mu);
@@ -176,7 +176,7 @@ mod tests {
     #[test]
     fn forchheimer_factor_solves_the_quadratic_drop() {
         // water, 5 um slit, 0.4 mm: for each dp the speed u = f dp / a must give a u + b u^2 = dp
-        let (w, l, mu, rho, k) = (5e-6, 0.4e-3, 1e-3, 998.2, 2.2);
+        let (w, l, mu, rho, k): (f64, f64, f64, f64, f64) = (5e-6, 0.4e-3, 1e-3, 998.2, 2.2);
         let a = 12.0 * mu * l / (w * w);
         let b = 0.5 * k * rho;
         for dp in [1e2, 1e5, 1e6, 3e7] {

@@ -146,4 +146,46 @@ mod tests {
         let c = cylinder_coefficient(1e-3, 0.5e-3, 0.2e-3, 0.2e-3, 1e-6);
         assert!((c - 3.0 * 2f64.sqrt() * std::f64::consts::PI * 1e-3 * 0.5e-3 * 1000.0).abs() < 1e-12 * c);
     }
+
+    /// On a 3 x 3 lattice: the forces are equal and opposite per pair (no net force),
+    /// dissipative, vanish in dry slits and for a rigid motion, and follow c v_n on a pair.
+    #[test]
+    fn network_forces_conserve_momentum_and_dissipate() {
+        use super::super::network::{build_network, NetworkParams, PoreModel};
+        use super::super::testutil::square_lattice;
+        use super::super::MeshParams;
+        let r = 0.2e-3;
+        let pk = square_lattice(3, 3, r);
+        let np = NetworkParams { mesh: MeshParams { alpha: r, plates: None, open_sides: 0 }, thickness: 2.0 * r, residual_aperture: 1.3e-6, pore_model: PoreModel::Merged };
+        let net = build_network(&pk.packing(), &np).unwrap();
+        let n = pk.x.len();
+        // expansion about the centre plus a rigid translation
+        let vx: Vec<f64> = pk.x.iter().map(|&x| 0.05 * (x - 2.0 * r) / r + 0.3).collect();
+        let vy: Vec<f64> = pk.y.iter().map(|&y| 0.02 * (y - 2.0 * r) / r - 0.1).collect();
+        let kin = Kinematics { x: &pk.x, y: &pk.y, vx: &vx, vy: &vy, r: &pk.r };
+        let wet = vec![1.0; net.n_cells()];
+        let (mut fx, mut fy) = (vec![0.0; n], vec![0.0; n]);
+        add_forces(&net, &wet, &kin, 1e-3, &mut fx, &mut fy);
+        let (sx, sy): (f64, f64) = (fx.iter().sum(), fy.iter().sum());
+        let fmax = fx.iter().chain(&fy).fold(0.0f64, |m, f| m.max(f.abs()));
+        assert!(fmax > 0.0);
+        assert!(sx.abs() < 1e-12 * fmax && sy.abs() < 1e-12 * fmax, "net force {sx} {sy}");
+        let power: f64 = (0..n).map(|i| fx[i] * vx[i] + fy[i] * vy[i]).sum();
+        assert!(power < 0.0, "the film must dissipate: {power}");
+        // separating particles are pulled together: on the interior pair (1, 4) (y neighbours,
+        // v_n = 0.02 * 2 = 0.04 m/s) the force on the lower one points up with c v_n
+        let k = (0..net.n_channels()).find(|&k| net.channel_kind[k] == CHANNEL_S2S && matches!(net.channel_vertices[k], [1, 4] | [4, 1])).unwrap();
+        let (i, _, f) = channel_force(&net, k, &wet, &kin, 1e-3).unwrap();
+        let c = cylinder_coefficient(1e-3, 2.0 * r, r, r, net.channel_width[k].max(net.residual_aperture));
+        let up = if i == 1 { 1.0 } else { -1.0 };
+        assert!((f[1] - up * c * 0.04).abs() < 1e-9 * c * 0.04 && f[0].abs() < 1e-12 * c, "{f:?}");
+        // dry slits carry nothing; a rigid translation shears no film
+        let (mut gx, mut gy) = (vec![0.0; n], vec![0.0; n]);
+        add_forces(&net, &vec![0.0; net.n_cells()], &kin, 1e-3, &mut gx, &mut gy);
+        assert!(gx.iter().chain(&gy).all(|&f| f == 0.0));
+        let (ux, uy) = (vec![0.3; n], vec![-0.1; n]);
+        let rigid = Kinematics { x: &pk.x, y: &pk.y, vx: &ux, vy: &uy, r: &pk.r };
+        add_forces(&net, &wet, &rigid, 1e-3, &mut gx, &mut gy);
+        assert!(gx.iter().chain(&gy).all(|&f| f.abs() < 1e-12 * fmax));
+    }
 }

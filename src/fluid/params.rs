@@ -57,12 +57,12 @@ pub struct FluidParams {
     /// Phase a drained cell takes in when it needs more fluid than it holds at p0
     /// (two-phase only; single-phase always takes water); default water.
     pub inflow: Inflow,
-    /// Entrance and exit loss coefficient K of the channels (`fluid.channel_inertia`): each
+    /// Entrance and exit loss coefficient K of the channels (scene key `fluid.channel_loss`): each
     /// exchange scales a channel's cubic-law conductance by `inertia::forchheimer_factor` of
     /// its flow at the current pressures; 0 = the cubic law alone (default).
     pub channel_loss: f64,
     /// Squeeze-film forces between the particles of every water-filled contact slit
-    /// (`fluid.lubrication`, `lubrication`); default off.
+    /// (scene key `fluid.lubrication`, see `lubrication`); default off.
     pub lubrication: bool,
 }
 

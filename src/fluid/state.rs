@@ -247,6 +247,41 @@ mod tests {
         (st, mid, v0)
     }
 
+    /// The fluid depth (scene key `fluid.depth`): cell volumes and conductances both scale
+    /// with it, so the pressures of the same motion do not change; the wall forces scale with
+    /// it.
+    #[test]
+    fn fluid_depth_scales_forces_not_pressures() {
+        let p = square_lattice(3, 3, 0.2e-3);
+        let run = |depth_factor: f64| {
+            let mut params = np(&p, PoreModel::Merged);
+            params.thickness *= depth_factor;
+            let net = build_network(&p.packing(), &params).unwrap();
+            let fp = FluidParams { phases: Phases::Water, boundary: Boundary::Sealed, ..Default::default() };
+            let mut st = FluidState::new(net, 0, 1.0, &fp);
+            let vx: Vec<f64> = p.x.iter().map(|&x| 0.01 * (0.2e-3 - x) / 0.2e-3).collect();
+            let vy: Vec<f64> = p.y.iter().map(|&y| -0.02 * (0.2e-3 - y) / 0.2e-3).collect();
+            let mut w = StepScratch::default();
+            for _ in 0..20 {
+                st.step(&mut w, &vx, &vy, [0.0, 0.0], 1e-8, &fp);
+            }
+            let f = st.forces(&fp);
+            (st.pressure.clone(), f.fx, f.fy)
+        };
+        let (p1, fx1, fy1) = run(1.0);
+        let (p3, fx3, fy3) = run(3.0);
+        let dp = p1.iter().fold(0.0f64, |m, &v| m.max((v - 1.0e5).abs()));
+        assert!(dp > 1.0, "the motion must build pressure: {dp}");
+        for (a, b) in p1.iter().zip(&p3) {
+            assert!((a - b).abs() <= 1e-9 * dp, "pressure {a} against {b}");
+        }
+        let fmax = fx1.iter().chain(&fy1).fold(0.0f64, |m, f| m.max(f.abs()));
+        assert!(fmax > 0.0);
+        for (a, b) in fx1.iter().chain(&fy1).zip(fx3.iter().chain(&fy3)) {
+            assert!((3.0 * a - b).abs() <= 1e-9 * fmax, "force {a} x 3 against {b}");
+        }
+    }
+
     #[test]
     fn capillary_saturation_fills_the_smallest_cells_first() {
         let v = [4.0, 1.0, 2.0, 1.0, 8.0];

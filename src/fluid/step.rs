@@ -217,7 +217,7 @@ impl FluidState {
         }
         let g: &[f64] = if fp.channel_loss > 0.0 { &w.g_eff } else { &net.channel_conductance };
         let st = &w.structure;
-        pressure::assemble_with(net, g, st, &w.coef, p, &mut w.system);
+        pressure::assemble_with(g, st, &w.coef, p, &mut w.system);
         let dw = &self.dp_warm;
         super::map_into(&mut w.x, st.rows.len(), |i| dw[st.rows[i] as usize]);
         let sys = &w.system;

@@ -382,6 +382,7 @@ impl Job {
         stage_seconds.insert("output".into(), self.io_seconds[1]);
         let balanced = c.peak_stress > 0.0;
         let modulus = curve::initial_modulus(&self.curve);
+        let toe = curve::toe_strain(&self.curve);
         let (cap_cells, cap_rows) = self.pressure_cap_counts();
         // no peak without dynamic balance, so no pre-peak window either
         let inertia = if balanced { crate::output::inertia::measure(&self.curve, c.peak_stress * 1e-6, c.peak_step) } else { None };
@@ -389,6 +390,8 @@ impl Job {
             name: self.scene.name.clone(),
             strength_mpa: balanced.then_some(c.peak_stress * 1e-6),
             strain_at_peak: balanced.then_some(c.strain_at_peak),
+            strain_at_peak_toe_corrected: if balanced { toe.map(|t| c.strain_at_peak - t) } else { None },
+            toe_strain: toe,
             strength_reason: (!balanced).then(|| {
                 "no step reached dynamic balance (each plate's stress at least half the other's, both in compression): the specimen never carried the load as a whole, so it has no strength; lower loading.strain_rate or numerics.damping, or raise loading.max_strain".to_string()
             }),

@@ -21,10 +21,13 @@ fn a_run_writes_summary_curve_pictures_and_vtk() {
         assert!(out.join(f).exists(), "missing {f}");
     }
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    for k in ["strength_mpa", "strain_at_peak", "modulus_gpa", "particles", "bonds", "broken_itz", "broken_mortar", "broken_aggregate", "steps", "dt", "wall_seconds", "stage_seconds", "final_state_hash", "damage"] {
+    for k in ["strength_mpa", "strain_at_peak", "strain_at_peak_toe_corrected", "toe_strain", "modulus_gpa", "particles", "bonds", "broken_itz", "broken_mortar", "broken_aggregate", "steps", "dt", "wall_seconds", "stage_seconds", "final_state_hash", "damage"] {
         assert!(!s[k].is_null(), "summary lacks {k}");
     }
     assert!(s["strength_mpa"].as_f64().unwrap() > 1.0);
+    let (e, toe, ec) = (s["strain_at_peak"].as_f64().unwrap(), s["toe_strain"].as_f64().unwrap(), s["strain_at_peak_toe_corrected"].as_f64().unwrap());
+    assert_eq!(ec, e - toe, "the toe-corrected strain at peak is the strain at peak less the toe");
+    assert!(toe.abs() < e, "toe {toe} against strain at peak {e}");
     assert!(s["stage_seconds"]["contacts"].as_f64().unwrap() > 0.0);
     assert!(s["damage"]["damage_at_peak"].as_f64().unwrap() > 0.0);
     assert!(s["damage"]["strain_at_1pct_broken"]["mortar"].as_f64().unwrap() > 0.0);

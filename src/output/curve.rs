@@ -94,13 +94,27 @@ pub fn parse(text: &str) -> Result<Vec<CurveRow>> {
 /// A chord is robust to the wave noise that made a least-squares slope fragile; 0 when the
 /// curve does not cross both levels before the peak.
 pub fn initial_modulus(rows: &[CurveRow]) -> f64 {
+    match chord(rows) {
+        Some((peak, e10, e40)) => 0.3 * peak * 1e6 / (e40 - e10),
+        None => 0.0,
+    }
+}
+
+/// Toe strain [-]: where the initial chord (`initial_modulus`) extended down meets zero
+/// stress, eps_10 - (eps_40 - eps_10) / 3 (the toe compensation of plastics and rock testing,
+/// e.g. ISO 604): the plate travel spent seating on the rough specimen faces and closing
+/// pores before the specimen carries load linearly. None when there is no chord.
+pub fn toe_strain(rows: &[CurveRow]) -> Option<f64> {
+    chord(rows).map(|(_, e10, e40)| e10 - (e40 - e10) / 3.0)
+}
+
+/// (peak stress MPa, eps_10, eps_40) of the balanced rows, with eps_40 > eps_10.
+fn chord(rows: &[CurveRow]) -> Option<(f64, f64, f64)> {
     let rows: Vec<&CurveRow> = rows
         .iter()
         .filter(|r| r.stress_bottom_mpa >= 0.5 * r.stress_top_mpa && r.stress_top_mpa >= 0.5 * r.stress_bottom_mpa)
         .collect();
-    let Some(ipk) = (0..rows.len()).max_by(|&a, &b| rows[a].stress_mpa.total_cmp(&rows[b].stress_mpa).then(b.cmp(&a))) else {
-        return 0.0;
-    };
+    let ipk = (0..rows.len()).max_by(|&a, &b| rows[a].stress_mpa.total_cmp(&rows[b].stress_mpa).then(b.cmp(&a)))?;
     let peak = rows[ipk].stress_mpa;
     // strain where the stress first reaches `level` before the peak (interpolated)
     let crossing = |level: f64| -> Option<f64> {
@@ -114,8 +128,8 @@ pub fn initial_modulus(rows: &[CurveRow]) -> f64 {
         })
     };
     match (crossing(0.1 * peak), crossing(0.4 * peak)) {
-        (Some(e10), Some(e40)) if e40 > e10 => 0.3 * peak * 1e6 / (e40 - e10),
-        _ => 0.0,
+        (Some(e10), Some(e40)) if e40 > e10 => Some((peak, e10, e40)),
+        _ => None,
     }
 }
 
@@ -125,6 +139,20 @@ mod tests {
 
     fn row(strain: f64, stress: f64, bottom: f64) -> CurveRow {
         CurveRow { strain, stress_mpa: stress, stress_top_mpa: stress, stress_bottom_mpa: bottom, ..Default::default() }
+    }
+
+    #[test]
+    fn toe_strain_is_the_zero_stress_intercept_of_the_chord() {
+        // seating: no stress up to 3e-4, then 20 GPa linear up to 40 MPa
+        let mut rows = vec![row(0.0, 0.0, 0.0), row(1e-4, 0.0, 0.0), row(3e-4, 0.0, 0.0)];
+        rows.extend((1..=20).map(|k| {
+            let e = k as f64 * 1e-4;
+            row(3e-4 + e, 20e3 * e, 20e3 * e)
+        }));
+        let toe = toe_strain(&rows).unwrap();
+        assert!((toe - 3e-4).abs() < 1e-12, "{toe}");
+        assert!((initial_modulus(&rows) - 20e9).abs() < 1e-3 * 20e9);
+        assert_eq!(toe_strain(&rows[..3]), None, "no load, no chord");
     }
 
     #[test]

@@ -12,6 +12,12 @@ pub struct Summary {
     pub strength_mpa: Option<f64>,
     /// Plate strain at the peak [-]; null with the strength.
     pub strain_at_peak: Option<f64>,
+    /// `strain_at_peak` minus the toe strain (`curve::toe_strain`: the plate travel before the
+    /// specimen loads linearly, seating and pore closing) [-]; null without a strength or a
+    /// chord modulus.
+    pub strain_at_peak_toe_corrected: Option<f64>,
+    /// The toe strain itself [-]; null without a chord modulus.
+    pub toe_strain: Option<f64>,
     /// Why `strength_mpa` is null (absent when it is not).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub strength_reason: Option<String>,

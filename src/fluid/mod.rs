@@ -20,6 +20,13 @@
 //! - `forces`: fluid forces on particles and plates, cell volume rates.
 //! - `state`: `FluidParams`, `FluidState` (the snapshot part) and the coupled step.
 //! - `geom`: portable trigonometry (no libm, no FMA) and exact clipping kernels.
+//! - `inertia` (issue 13): Reynolds, Forchheimer and Womersley numbers of the channel flows
+//!   and the secant factor of the entrance/exit losses (`FluidParams::channel_loss`, default
+//!   0 = cubic law).
+//! - `lubrication` (issue 13): squeeze-film forces of the wet contact slits
+//!   (`FluidParams::lubrication`, default off), added to the wall forces by the coupling.
+//! - The depth of the fluid slab is `Network::thickness` (scene key `fluid.depth`, default the
+//!   specimen thickness): volumes and conductances scale with it, pressures do not.
 //!
 //! # Coupled step (call once per DEM step, after the DEM has updated positions and the
 //! mid-step velocities)

@@ -25,6 +25,13 @@
 //! - `params`: `FluidParams` (the scene's fluid keys in SI units); `state`: `FluidState` (the
 //!   snapshot part); `step`: the coupled step and its `StepScratch` (owned by the pipeline).
 //! - `geom`: portable trigonometry (basic IEEE arithmetic, no FMA) and exact clipping kernels.
+//! - `inertia` (issue 13): Reynolds, Forchheimer and Womersley numbers of the channel flows
+//!   and the secant factor of the entrance/exit losses (`FluidParams::channel_loss`, default
+//!   0 = cubic law).
+//! - `lubrication` (issue 13): squeeze-film forces of the wet contact slits
+//!   (`FluidParams::lubrication`, default off), added to the wall forces by the coupling.
+//! - The depth of the fluid slab is `Network::thickness` (scene key `fluid.depth`, default the
+//!   specimen thickness): volumes and conductances scale with it, pressures do not.
 //!
 //! # Coupled step (once per DEM step, after the DEM moved the particles; `step`)
 //! 1. every `remesh_check_interval` steps: `update_geometry`, then the rebuild criterion; if due,
@@ -58,6 +65,8 @@
 pub mod eos;
 pub mod forces;
 pub mod geom;
+pub mod inertia;
+pub mod lubrication;
 pub mod mesh;
 pub mod network;
 pub mod params;

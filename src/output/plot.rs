@@ -1,11 +1,12 @@
-//! Simple line plots into a [`Canvas`]: nice 1-2-5 ticks, optional log-x with
-//! decade ticks, axis labels, title, legend and labelled markers.
+//! Line plots into a [`Canvas`]: nice 1-2-5 ticks, optional log-x with decade ticks and a
+//! minor grid, axis titles with units, title, legend and labelled markers. The axes are drawn
+//! by plotters (bitmap backend) in the bundled font; the curves are anti-aliased.
 //!
 //! Robust to bad data: NaN/infinite points (and x <= 0 on a log axis) are skipped
 //! and break the line; empty series give an empty frame with a default range.
 
-use super::raster::{BLACK, Canvas, GLYPH_PX, LIGHT_GREY, Rgb, WHITE, clip_segment, text_width};
-use super::raster::{trim_decimal, trim_exponent};
+use super::raster::{BLACK, Canvas, FONT_FAMILY, LIGHT_GREY, Rgb, WHITE, clip_segment};
+use super::raster::{fit_size, line_height, register_plot_font, text_width, trim_decimal, trim_exponent};
 
 /// How a series is drawn.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -243,49 +244,15 @@ pub fn side_by_side(a: &PlotSpec, b: &PlotSpec, width: u32, height: u32) -> Canv
     canvas
 }
 
-/// Draws a plot into the `width` x `height` px box whose top-left pixel is `(x, y)`.
-/// Does nothing when the box is too small for a frame.
-pub fn draw_plot(canvas: &mut Canvas, spec: &PlotSpec, x: i64, y: i64, width: u32, height: u32) {
-    let (w, h) = (width as i64, height as i64);
-    let s: u32 = if width.min(height) >= 700 { 2 } else { 1 };
-    let k = s as i64;
-    let ch = GLYPH_PX as i64 * k; // glyph height, px
-    let pad = 6 * k;
-    let tick = 4 * k;
-
-    // Title: one scale larger when it fits.
-    let title_scale = if text_width(&spec.title, s + 1) as i64 <= w - 2 * pad {
-        s + 1
-    } else {
-        s
-    };
-    let title_h = if spec.title.is_empty() {
-        0
-    } else {
-        (GLYPH_PX * title_scale) as i64 + pad
-    };
-    let x_label_h = if spec.x_label.is_empty() {
-        0
-    } else {
-        ch + pad / 2
-    };
-    let y_label_w = if spec.y_label.is_empty() { 0 } else { ch + pad };
-
-    let top = y + pad + title_h;
-    let bottom = y + h - pad - x_label_h - ch - tick - pad / 2; // frame bottom edge
-    let fh = bottom - top;
-    if fh < 4 * ch {
-        return;
-    }
-
-    // Data range.
-    let usable = |p: (f64, f64)| p.0.is_finite() && p.1.is_finite() && (!spec.log_x || p.0 > 0.0);
+/// Data range of the usable points and markers, with the plot's rules: y includes 0 when
+/// asked, 3 % headroom (an extreme at exactly 0 stays the limit), defaults when empty.
+fn data_range(spec: &PlotSpec) -> (f64, f64, f64, f64) {
     let pts = spec
         .series
         .iter()
         .flat_map(|s| s.points.iter().copied())
         .chain(spec.markers.iter().map(|m| (m.x, m.y)))
-        .filter(|&p| usable(p));
+        .filter(|&p| usable(spec, p));
     let (mut xmin, mut xmax, mut ymin, mut ymax) = (
         f64::INFINITY,
         f64::NEG_INFINITY,
@@ -302,8 +269,6 @@ pub fn draw_plot(canvas: &mut Canvas, spec: &PlotSpec, x: i64, y: i64, width: u3
     if spec.y_min_zero {
         (ymin, ymax) = (ymin.min(0.0), ymax.max(0.0));
     }
-    // 3 % headroom so that extremes (and their markers) stay off the frame; an
-    // extreme at exactly 0 stays the axis limit.
     let span = ymax - ymin;
     if span > 0.0 {
         if ymax != 0.0 {
@@ -313,91 +278,227 @@ pub fn draw_plot(canvas: &mut Canvas, spec: &PlotSpec, x: i64, y: i64, width: u3
             ymin -= 0.03 * span;
         }
     }
+    (xmin, xmax, ymin, ymax)
+}
 
-    // y ticks first: the left margin depends on their labels.
-    let y_target = (fh / (5 * ch)).clamp(2, 10) as usize;
-    let yt = nice_ticks(ymin, ymax, y_target);
-    let y_text = format_ticks(&yt.values, yt.step);
-    let y_text_w = y_text
-        .iter()
-        .map(|t| text_width(t, s) as i64)
-        .max()
-        .unwrap_or(0);
-    let left = x + pad + y_label_w + y_text_w + tick + pad / 2;
-    let right = x + w - pad - 3 * ch;
-    let fw = right - left;
-    if fw < 4 * ch {
-        return;
-    }
+/// Whether a point can be drawn: finite, and x > 0 on a log axis.
+fn usable(spec: &PlotSpec, p: (f64, f64)) -> bool {
+    p.0.is_finite() && p.1.is_finite() && (!spec.log_x || p.0 > 0.0)
+}
 
-    // x ticks: as many as fit without overlapping labels.
-    let (xt, x_text) = if spec.log_x {
+/// Font sizes of a plot in a box of `width` x `height` px: tick labels, axis titles, title.
+fn font_sizes(width: u32, height: u32) -> (f64, f64, f64) {
+    let base = (width.min(height) as f64 / 36.0).clamp(11.0, 24.0).round();
+    (base, base + 1.0, base + 3.0)
+}
+
+/// The axes of a plot: tick values in axis units (log10 of x on a log axis), their labels
+/// and the minor (light grid) positions.
+struct Axes {
+    x: Ticks,
+    x_text: Vec<String>,
+    x_minor: Vec<f64>,
+    y: Ticks,
+    y_text: Vec<String>,
+}
+
+/// Chooses the ticks: as many as fit without overlapping labels across `fw` px.
+fn choose_axes(spec: &PlotSpec, range: (f64, f64, f64, f64), fw: f64, fh: f64, size: f64) -> Axes {
+    let (xmin, xmax, ymin, ymax) = range;
+    let y_target = ((fh / (4.0 * size)) as usize).clamp(2, 10);
+    let y = nice_ticks(ymin, ymax, y_target);
+    let y_text = format_ticks(&y.values, y.step);
+    if spec.log_x {
         let mut n = 12usize;
         loop {
             let t = log_ticks(xmin, xmax, n);
-            let labels: Vec<String> = t
-                .values
-                .iter()
-                .map(|v| format_decade(v.log10().round() as i32))
-                .collect();
-            if n <= 1 || fits(&labels, fw, s) {
-                break (t, labels);
+            let labels: Vec<String> =
+                t.values.iter().map(|v| format_decade(v.log10().round() as i32)).collect();
+            if n <= 1 || fits(&labels, fw, size) {
+                let (e0, e1) = (t.lo.log10().round() as i32, t.hi.log10().round() as i32);
+                let minor = (e0..e1)
+                    .flat_map(|e| (2..10).map(move |m| (m as f64 * pow10(e)).log10()))
+                    .collect();
+                let x = Ticks {
+                    lo: t.lo.log10(),
+                    hi: t.hi.log10(),
+                    step: t.step,
+                    values: t.values.iter().map(|v| v.log10()).collect(),
+                };
+                return Axes { x, x_text: labels, x_minor: minor, y, y_text };
             }
             n -= 1;
         }
+    }
+    let mut n = ((fw / (5.0 * size)) as usize).clamp(2, 10);
+    loop {
+        let t = nice_ticks(xmin, xmax, n);
+        let labels = format_ticks(&t.values, t.step);
+        if n <= 1 || fits(&labels, fw, size) {
+            return Axes { x: t, x_text: labels, x_minor: Vec::new(), y, y_text };
+        }
+        n -= 1;
+    }
+}
+
+/// The label of the tick nearest to `v`.
+fn tick_label(values: &[f64], labels: &[String], v: f64) -> String {
+    let i = values
+        .iter()
+        .enumerate()
+        .min_by(|a, b| (a.1 - v).abs().total_cmp(&(b.1 - v).abs()))
+        .map(|(i, _)| i);
+    i.and_then(|i| labels.get(i)).cloned().unwrap_or_default()
+}
+
+/// Draws a plot into the `width` x `height` px box whose top-left pixel is `(x, y)`:
+/// plotters draws the title, grid, ticks, tick labels and axis titles in the bundled font;
+/// the curves (anti-aliased), the frame, the legend and the markers are drawn on the canvas.
+/// Does nothing when the box is too small for a frame.
+pub fn draw_plot(canvas: &mut Canvas, spec: &PlotSpec, x: i64, y: i64, width: u32, height: u32) {
+    let (tick_size, desc_size, title_size) = font_sizes(width, height);
+    let range = data_range(spec);
+    let pad = (0.6 * tick_size).round();
+    let title = !spec.title.is_empty();
+    let title_size = if title {
+        fit_size(&spec.title, title_size, 8.0, width as f64 - 2.0 * pad)
     } else {
-        let mut n = ((fw / (6 * ch)) as usize).clamp(2, 10);
-        loop {
-            let t = nice_ticks(xmin, xmax, n);
-            let labels = format_ticks(&t.values, t.step);
-            if n <= 1 || fits(&labels, fw, s) {
-                break (t, labels);
-            }
-            n -= 1;
-        }
+        title_size
     };
+    // Space below and left of the frame for tick labels and axis titles.
+    let x_area = line_height(tick_size) + pad + if spec.x_label.is_empty() { 0.0 } else { line_height(desc_size) + pad };
+    let top_h = pad + if title { line_height(title_size) + pad } else { 0.0 };
+    let fh = height as f64 - top_h - x_area - pad;
+    // y ticks first (their labels set the left margin), with a first guess of the width.
+    let guess = choose_axes(spec, range, width as f64 * 0.7, fh, tick_size);
+    let y_text_w = guess.y_text.iter().map(|t| text_width(t, tick_size)).fold(0.0, f64::max);
+    let y_area = y_text_w + 1.5 * pad + if spec.y_label.is_empty() { 0.0 } else { line_height(desc_size) + pad };
+    let right_pad = (2.5 * tick_size).round();
+    let fw = width as f64 - pad - y_area - right_pad;
+    if fh < 4.0 * tick_size || fw < 4.0 * tick_size || x < 0 || y < 0 {
+        return;
+    }
+    let axes = choose_axes(spec, range, fw, fh, tick_size);
+    let Some(frame) = draw_axes(canvas, spec, (x, y, width, height), &axes, (x_area, y_area, pad, right_pad), (tick_size, desc_size, title_size)) else {
+        return;
+    };
+    let polylines = draw_series(canvas, spec, &frame, tick_size);
+    canvas.rect(frame.left, frame.top, frame.fw + 1, frame.fh + 1, BLACK);
+    draw_legend(canvas, spec, &frame, &polylines, tick_size);
+    draw_markers(canvas, spec, &frame, tick_size);
+}
 
-    let frame = Frame {
-        left,
-        top,
-        fw,
-        fh,
-        x: xt.clone(),
-        y: yt.clone(),
+/// Plotters' part of a plot: title, light grid, ticks, tick labels and axis titles inside
+/// `area = (x, y, w, h)` px; `margins = (x_area, y_area, pad, right)` px. Returns the frame
+/// (the plotting area in canvas pixels), `None` when plotters failed.
+fn draw_axes(
+    canvas: &mut Canvas,
+    spec: &PlotSpec,
+    area: (i64, i64, u32, u32),
+    axes: &Axes,
+    margins: (f64, f64, f64, f64),
+    sizes: (f64, f64, f64),
+) -> Option<Frame> {
+    use plotters::prelude::*;
+    register_plot_font();
+    let (x, y, width, height) = area;
+    let (x_area, y_area, pad, right) = margins;
+    let (tick_size, desc_size, title_size) = sizes;
+    let (cw, ch) = (canvas.width, canvas.height);
+    let backend = BitMapBackend::with_buffer(canvas.bytes_mut(), (cw, ch));
+    let root = backend.into_drawing_area();
+    let sub = root.clone().shrink((x as u32, y as u32), (width, height));
+    let font = |s: f64| (FONT_FAMILY, s).into_font().color(&RGBColor(0, 0, 0));
+    let mut b = ChartBuilder::on(&sub);
+    if !spec.title.is_empty() {
+        b.caption(&spec.title, font(title_size));
+    }
+    b.margin_top(pad as u32)
+        .margin_left(pad as u32)
+        .margin_right(right as u32)
+        .margin_bottom(pad as u32)
+        .x_label_area_size(x_area as u32)
+        .y_label_area_size(y_area as u32);
+    let xr = TickAxis { ticks: &axes.x, minor: &axes.x_minor };
+    let yr = TickAxis { ticks: &axes.y, minor: &[] };
+    let mut chart = b.build_cartesian_2d(xr, yr).ok()?;
+    let x_fmt = |v: &f64| tick_label(&axes.x.values, &axes.x_text, *v);
+    let y_fmt = |v: &f64| tick_label(&axes.y.values, &axes.y_text, *v);
+    let mut mesh = chart.configure_mesh();
+    mesh.x_label_formatter(&x_fmt)
+        .y_label_formatter(&y_fmt)
+        .label_style(font(tick_size))
+        .axis_desc_style(font(desc_size))
+        .bold_line_style(RGBColor(LIGHT_GREY[0], LIGHT_GREY[1], LIGHT_GREY[2]))
+        .light_line_style(RGBColor(242, 242, 242))
+        .axis_style(RGBColor(0, 0, 0))
+        .set_all_tick_mark_size((0.4 * tick_size) as u32);
+    if !spec.x_label.is_empty() {
+        mesh.x_desc(&spec.x_label);
+    }
+    if !spec.y_label.is_empty() {
+        mesh.y_desc(&spec.y_label);
+    }
+    mesh.draw().ok()?;
+    let (px, py) = chart.plotting_area().get_pixel_range();
+    drop(chart);
+    root.present().ok()?;
+    Some(Frame {
+        left: px.start as i64,
+        top: py.start as i64,
+        fw: (px.end - 1 - px.start) as i64,
+        fh: (py.end - 1 - py.start) as i64,
+        x: axes.x.clone(),
+        y: axes.y.clone(),
         log_x: spec.log_x,
-    };
+    })
+}
 
-    // Grid.
-    if spec.log_x {
-        let (e0, e1) = (xt.lo.log10().round() as i32, xt.hi.log10().round() as i32);
-        for e in e0..e1 {
-            for m in 2..10 {
-                let px = frame.px(m as f64 * pow10(e));
-                canvas.fill_rect(px.round() as i64, top, 1, fh, [242, 242, 242]);
-            }
+/// A linear plotters axis over `ticks.lo..ticks.hi` with our tick positions (bold grid) and
+/// `minor` positions (light grid).
+struct TickAxis<'a> {
+    ticks: &'a Ticks,
+    minor: &'a [f64],
+}
+
+impl plotters::coord::ranged1d::Ranged for TickAxis<'_> {
+    type FormatOption = plotters::coord::ranged1d::DefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, value: &f64, limit: (i32, i32)) -> i32 {
+        plotters::coord::types::RangedCoordf64::from(self.ticks.lo..self.ticks.hi).map(value, limit)
+    }
+
+    fn key_points<Hint: plotters::coord::ranged1d::KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
+        if hint.weight().allow_light_points() {
+            self.minor.to_vec()
+        } else {
+            self.ticks.values.clone()
         }
     }
-    for &v in &xt.values {
-        canvas.fill_rect(frame.px(v).round() as i64, top, 1, fh, LIGHT_GREY);
-    }
-    for &v in &yt.values {
-        canvas.fill_rect(left, frame.py(v).round() as i64, fw, 1, LIGHT_GREY);
-    }
 
-    // Series, clipped to the frame.
+    fn range(&self) -> std::ops::Range<f64> {
+        self.ticks.lo..self.ticks.hi
+    }
+}
+
+/// The curves, anti-aliased and clipped to the frame; returns them in pixels (for the
+/// legend's placement).
+fn draw_series(canvas: &mut Canvas, spec: &PlotSpec, frame: &Frame, size: f64) -> Vec<Vec<(f64, f64)>> {
     let clip = (
-        left as f64,
-        top as f64,
-        (left + fw) as f64,
-        (top + fh) as f64,
+        frame.left as f64,
+        frame.top as f64,
+        (frame.left + frame.fw) as f64,
+        (frame.top + frame.fh) as f64,
     );
-    let thickness = 2.0 * s as f64;
+    let thickness = (size / 7.0).max(2.0);
+    let dot = 1.4 * thickness + 1.0;
     let mut polylines: Vec<Vec<(f64, f64)>> = Vec::new();
     for series in &spec.series {
         let mapped: Vec<Option<(f64, f64)>> = series
             .points
             .iter()
-            .map(|&p| usable(p).then(|| (frame.px(p.0), frame.py(p.1))))
+            .map(|&p| usable(spec, p).then(|| (frame.px(p.0), frame.py(p.1))))
             .collect();
         if series.style != Style::Points {
             for w in mapped.windows(2) {
@@ -408,75 +509,30 @@ pub fn draw_plot(canvas: &mut Canvas, spec: &PlotSpec, x: i64, y: i64, width: u3
                 }
             }
         }
-        if series.style != Style::Line {
+        let lone = series.style == Style::Line && mapped.iter().flatten().count() == 1;
+        if series.style != Style::Line || lone {
             for &(px, py) in mapped.iter().flatten() {
                 if px >= clip.0 && px <= clip.2 && py >= clip.1 && py <= clip.3 {
-                    canvas.fill_circle(px, py, 2.5 * s as f64, series.color);
+                    canvas.fill_circle(px, py, dot, series.color);
                 }
             }
         }
-        // A lone point with style Line would be invisible: show it as a dot.
-        if series.style == Style::Line && mapped.iter().flatten().count() == 1 {
-            let &(px, py) = mapped.iter().flatten().next().unwrap();
-            canvas.fill_circle(px, py, 2.5 * s as f64, series.color);
-        }
         polylines.push(mapped.into_iter().flatten().collect());
     }
-
-    // Frame, ticks and tick labels.
-    canvas.rect(left, top, fw + 1, fh + 1, BLACK);
-    for (v, t) in xt.values.iter().zip(&x_text) {
-        let px = frame.px(*v).round() as i64;
-        canvas.fill_rect(px, top + fh, 1, tick, BLACK);
-        canvas.text_centered(px, top + fh + tick + pad / 2, t, BLACK, s);
-    }
-    if spec.log_x {
-        let (e0, e1) = (xt.lo.log10().round() as i32, xt.hi.log10().round() as i32);
-        for e in e0..e1 {
-            for m in 2..10 {
-                let px = frame.px(m as f64 * pow10(e)).round() as i64;
-                canvas.fill_rect(px, top + fh, 1, tick / 2, BLACK);
-            }
-        }
-    }
-    for (v, t) in yt.values.iter().zip(&y_text) {
-        let py = frame.py(*v).round() as i64;
-        canvas.fill_rect(left - tick, py, tick, 1, BLACK);
-        let tw = text_width(t, s) as i64;
-        canvas.text(left - tick - pad / 2 - tw, py - ch / 2, t, BLACK, s);
-    }
-
-    // Title and axis labels.
-    if !spec.title.is_empty() {
-        canvas.text_centered(left + fw / 2, y + pad, &spec.title, BLACK, title_scale);
-    }
-    if !spec.x_label.is_empty() {
-        canvas.text_centered(left + fw / 2, y + h - pad - ch, &spec.x_label, BLACK, s);
-    }
-    if !spec.y_label.is_empty() {
-        let lw = text_width(&spec.y_label, s) as i64;
-        canvas.text_vertical(x + pad, top + fh / 2 + lw / 2, &spec.y_label, BLACK, s);
-    }
-
-    draw_legend(canvas, spec, &frame, &polylines, s);
-    draw_markers(canvas, spec, &frame, s);
+    polylines
 }
 
 /// Whether tick labels spread over `fw` px leave at least two glyphs between them.
-fn fits(labels: &[String], fw: i64, s: u32) -> bool {
+fn fits(labels: &[String], fw: f64, size: f64) -> bool {
     if labels.len() < 2 {
         return true;
     }
-    let widest = labels
-        .iter()
-        .map(|t| text_width(t, s) as i64)
-        .max()
-        .unwrap_or(0);
-    let spacing = fw / (labels.len() as i64 - 1);
-    widest + 2 * (GLYPH_PX * s) as i64 <= spacing
+    let widest = labels.iter().map(|t| text_width(t, size)).fold(0.0, f64::max);
+    let spacing = fw / (labels.len() as f64 - 1.0);
+    widest + 1.5 * size <= spacing
 }
 
-/// The plotting frame in pixels and its axes.
+/// The plotting frame in pixels and its axes (x in log10 units on a log axis).
 struct Frame {
     left: i64,
     top: i64,
@@ -489,11 +545,8 @@ struct Frame {
 
 impl Frame {
     fn px(&self, v: f64) -> f64 {
-        let t = if self.log_x {
-            (v.log10() - self.x.lo.log10()) / (self.x.hi.log10() - self.x.lo.log10())
-        } else {
-            (v - self.x.lo) / (self.x.hi - self.x.lo)
-        };
+        let u = if self.log_x { v.log10() } else { v };
+        let t = (u - self.x.lo) / (self.x.hi - self.x.lo);
         self.left as f64 + t * self.fw as f64
     }
 
@@ -509,7 +562,7 @@ fn draw_legend(
     spec: &PlotSpec,
     f: &Frame,
     polylines: &[Vec<(f64, f64)>],
-    s: u32,
+    size: f64,
 ) {
     let entries: Vec<&Series> = spec
         .series
@@ -519,18 +572,18 @@ fn draw_legend(
     if entries.is_empty() {
         return;
     }
-    let k = s as i64;
-    let ch = GLYPH_PX as i64 * k;
-    let row = ch + 4 * k;
-    let swatch = 20 * k;
+    let lh = line_height(size).ceil() as i64;
+    let row = lh + (0.3 * size) as i64;
+    let gap = (0.4 * size).round() as i64;
+    let swatch = (2.0 * size).round() as i64;
     let label_w = entries
         .iter()
-        .map(|e| text_width(&e.label, s) as i64)
+        .map(|e| text_width(&e.label, size).ceil() as i64)
         .max()
         .unwrap_or(0);
-    let bw = 4 * k + swatch + 4 * k + label_w + 4 * k;
-    let bh = 4 * k + row * entries.len() as i64;
-    let inset = 6 * k;
+    let bw = gap + swatch + gap + label_w + gap;
+    let bh = gap + row * entries.len() as i64;
+    let inset = gap + 2;
     if bw + 2 * inset > f.fw || bh + 2 * inset > f.fh {
         return;
     }
@@ -570,25 +623,25 @@ fn draw_legend(
     let (bx, by) = corners.into_iter().min_by_key(|&c| hidden(c)).unwrap();
     canvas.fill_rect(bx, by, bw, bh, WHITE);
     canvas.rect(bx, by, bw, bh, [160, 160, 160]);
+    let thickness = (size / 7.0).max(2.0);
     for (i, e) in entries.iter().enumerate() {
-        let ry = by + 4 * k + i as i64 * row;
-        let cy = (ry + ch / 2) as f64;
-        let (sx0, sx1) = ((bx + 4 * k) as f64, (bx + 4 * k + swatch) as f64);
+        let ry = by + gap / 2 + i as i64 * row + (row - lh) / 2;
+        let cy = ry as f64 + 0.55 * lh as f64;
+        let (sx0, sx1) = ((bx + gap) as f64, (bx + gap + swatch) as f64);
         if e.style != Style::Points {
-            canvas.line(sx0, cy, sx1, cy, e.color, 2.0 * s as f64);
+            canvas.line(sx0, cy, sx1, cy, e.color, thickness);
         }
         if e.style != Style::Line {
-            canvas.fill_circle(0.5 * (sx0 + sx1), cy, 2.5 * s as f64, e.color);
+            canvas.fill_circle(0.5 * (sx0 + sx1), cy, 1.4 * thickness + 1.0, e.color);
         }
-        canvas.text(bx + 8 * k + swatch, ry, &e.label, BLACK, s);
+        canvas.text(bx + 2 * gap + swatch, ry, &e.label, BLACK, size);
     }
 }
 
 /// Markers: a circle at the point and its label on a white patch beside it.
-fn draw_markers(canvas: &mut Canvas, spec: &PlotSpec, f: &Frame, s: u32) {
-    let k = s as i64;
-    let ch = GLYPH_PX as i64 * k;
-    let r = 5.0 * s as f64;
+fn draw_markers(canvas: &mut Canvas, spec: &PlotSpec, f: &Frame, size: f64) {
+    let lh = line_height(size).ceil() as i64;
+    let r = 0.4 * size;
     for m in &spec.markers {
         if !(m.x.is_finite() && m.y.is_finite()) || (spec.log_x && m.x <= 0.0) {
             continue;
@@ -598,21 +651,21 @@ fn draw_markers(canvas: &mut Canvas, spec: &PlotSpec, f: &Frame, s: u32) {
         if m.label.is_empty() {
             continue;
         }
-        let tw = text_width(&m.label, s) as i64;
-        let gap = r as i64 + 3 * k;
+        let tw = text_width(&m.label, size).ceil() as i64;
+        let gap = (r + 0.3 * size) as i64;
         let (pxi, pyi) = (px.round() as i64, py.round() as i64);
         // Up-right of the point, flipped left/down when it would leave the frame.
         let mut tx = pxi + gap;
         if tx + tw > f.left + f.fw {
             tx = pxi - gap - tw;
         }
-        let mut ty = pyi - gap - ch;
+        let mut ty = pyi - gap - lh;
         if ty < f.top {
             ty = pyi + gap;
         }
-        let tx = tx.clamp(f.left + 1, (f.left + f.fw - tw).max(f.left + 1));
-        canvas.fill_rect(tx - k, ty - k, tw + 2 * k, ch + 2 * k, WHITE);
-        canvas.text(tx, ty, &m.label, BLACK, s);
+        let tx = tx.clamp(f.left + 2, (f.left + f.fw - tw - 2).max(f.left + 2));
+        canvas.fill_rect(tx - 2, ty - 1, tw + 4, lh + 2, WHITE);
+        canvas.text(tx, ty, &m.label, BLACK, size);
     }
 }
 
@@ -886,5 +939,73 @@ mod tests {
         assert!(!left.clone().any(|(x, y)| c.get(x, y) == Some(PALETTE[1])));
         assert!(right.clone().any(|(x, y)| c.get(x, y) == Some(PALETTE[1])));
         assert!(!right.clone().any(|(x, y)| c.get(x, y) == Some(PALETTE[0])));
+    }
+
+    /// Decodes a PNG file: (width, height, RGB bytes).
+    fn decode(path: &std::path::Path) -> (u32, u32, Vec<u8>) {
+        let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+        let mut reader = png::Decoder::new(file).read_info().unwrap();
+        let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        assert_eq!(info.color_type, png::ColorType::Rgb);
+        buf.truncate(info.buffer_size());
+        (info.width, info.height, buf)
+    }
+
+    /// Dark pixels (text, not grid) in the box `[x0, x1) x [y0, y1)` of an RGB buffer.
+    fn dark_pixels(rgb: &[u8], width: u32, (x0, y0, x1, y1): (u32, u32, u32, u32)) -> usize {
+        (y0..y1)
+            .flat_map(|y| (x0..x1).map(move |x| ((y * width + x) * 3) as usize))
+            .filter(|&i| rgb[i] < 100 && rgb[i + 1] < 100 && rgb[i + 2] < 100)
+            .count()
+    }
+
+    #[test]
+    fn chart_png_has_its_size_and_axis_text() {
+        let dir = tempfile::tempdir().unwrap();
+        let spec = curve_spec();
+        let path = dir.path().join("chart.png");
+        line_plot(&spec, 900, 600).save_png(&path).unwrap();
+        if let Ok(d) = std::env::var("MESOFRAC_KEEP_TEST_CHART") {
+            std::fs::copy(&path, std::path::Path::new(&d).join("chart.png")).unwrap();
+        }
+        let (w, h, rgb) = decode(&path);
+        assert_eq!((w, h), (900, 600));
+        // The x-axis title sits in the bottom strip under the tick labels, centred; the
+        // y-axis title in the left strip. Both need the bundled font to show.
+        let x_title = (300, 560, 600, 600);
+        let y_title = (0, 150, 30, 450);
+        assert!(dark_pixels(&rgb, w, x_title) > 50, "x-axis title");
+        assert!(dark_pixels(&rgb, w, y_title) > 50, "y-axis title");
+        // Tick labels under the frame.
+        assert!(dark_pixels(&rgb, w, (60, 530, 880, 560)) > 50, "x tick labels");
+        // With blank titles (same layout, no glyphs) those strips are blank: the ink above
+        // is the text.
+        let mut bare = spec.clone();
+        bare.x_label = " ".into();
+        bare.y_label = " ".into();
+        let bare_path = dir.path().join("bare.png");
+        line_plot(&bare, 900, 600).save_png(&bare_path).unwrap();
+        if let Ok(d) = std::env::var("MESOFRAC_KEEP_TEST_CHART") {
+            std::fs::copy(&bare_path, std::path::Path::new(&d).join("bare.png")).unwrap();
+        }
+        let (_, _, rgb) = decode(&bare_path);
+        assert_eq!(dark_pixels(&rgb, w, x_title), 0);
+        assert_eq!(dark_pixels(&rgb, w, y_title), 0);
+    }
+
+    #[test]
+    fn rendering_is_deterministic() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = curve_spec();
+        let mut b = curve_spec();
+        b.log_x = true;
+        let (pa, pb) = (dir.path().join("a.png"), dir.path().join("b.png"));
+        side_by_side(&a, &b, 1400, 600).save_png(&pa).unwrap();
+        side_by_side(&a, &b, 1400, 600).save_png(&pb).unwrap();
+        if let Ok(d) = std::env::var("MESOFRAC_KEEP_TEST_CHART") {
+            std::fs::copy(&pb, std::path::Path::new(&d).join("side_by_side.png")).unwrap();
+        }
+        assert_eq!(std::fs::read(&pa).unwrap(), std::fs::read(&pb).unwrap());
     }
 }

@@ -1,16 +1,21 @@
 //! A small RGB raster canvas for PNG pictures.
 //!
-//! Drawing primitives (lines, circles, polygons), 8x8 bitmap text (font8x8, so no
-//! system fonts are needed), colour maps, a colour bar and a world-to-pixel [`View`].
+//! Anti-aliased drawing primitives (lines, discs, circles; the coverage of a pixel is how far
+//! its centre lies inside the shape's edge, clamped to one pixel), filled polygons without
+//! anti-aliasing (so tiling triangles leave no seams), text in the bundled DejaVu Sans font
+//! (`assets/fonts`, through ab_glyph: no system fonts, the same glyphs on every machine),
+//! colour maps, a colour bar with ticks and a world-to-pixel [`View`].
 //!
 //! Pixel coordinates: x to the right, y downwards, pixel `(i, j)` has its centre at
 //! `(i, j)`. Everything drawn outside the canvas is silently clipped, and
-//! non-finite coordinates draw nothing.
+//! non-finite coordinates draw nothing. Drawing is deterministic: the same calls give the
+//! same bytes.
 
 use std::io;
 use std::path::Path;
+use std::sync::OnceLock;
 
-use font8x8::{BASIC_FONTS, GREEK_FONTS, LATIN_FONTS, UnicodeFonts};
+use ab_glyph::{Font, FontRef, PxScale, ScaleFont, point};
 
 /// An RGB colour, 8 bits per channel.
 pub type Rgb = [u8; 3];
@@ -20,11 +25,78 @@ pub const BLACK: Rgb = [0, 0, 0];
 pub const GREY: Rgb = [128, 128, 128];
 pub const LIGHT_GREY: Rgb = [225, 225, 225];
 
-/// Side of one glyph cell at text scale 1, px.
-pub const GLYPH_PX: u32 = 8;
+/// The bundled font (DejaVu Sans, Bitstream Vera licence, see `assets/fonts/LICENSE`).
+pub const FONT_TTF: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
-/// Vertical distance between two text lines at scale 1, px.
-const LINE_PX: i64 = 10;
+/// Family name under which [`FONT_TTF`] is registered with plotters.
+pub const FONT_FAMILY: &str = "sans-serif";
+
+/// Line spacing of multi-line text, in units of the font size.
+const LINE_SPACING: f64 = 1.25;
+
+/// The parsed bundled font.
+fn font() -> &'static FontRef<'static> {
+    static FONT: OnceLock<FontRef<'static>> = OnceLock::new();
+    FONT.get_or_init(|| FontRef::try_from_slice(FONT_TTF).expect("bundled font parses"))
+}
+
+/// Registers the bundled font with plotters as [`FONT_FAMILY`] (once per process).
+pub fn register_plot_font() {
+    static DONE: OnceLock<()> = OnceLock::new();
+    DONE.get_or_init(|| {
+        plotters::style::register_font(FONT_FAMILY, plotters::style::FontStyle::Normal, FONT_TTF)
+            .unwrap_or_else(|_| panic!("bundled font registers"));
+    });
+}
+
+/// Lays out one line of `s` at font size `size` px and calls `f(u, v, coverage)` for every
+/// covered pixel, `u` to the right from the start of the line, `v` down from the top of the
+/// line box (ascent above the baseline).
+fn layout_line(s: &str, size: f64, mut f: impl FnMut(i64, i64, f32)) {
+    let font = font();
+    let scale = PxScale::from(size as f32);
+    let sf = font.as_scaled(scale);
+    let baseline = sf.ascent();
+    let mut caret = 0.0f32;
+    let mut prev = None;
+    for c in s.chars() {
+        let id = font.glyph_id(c);
+        if let Some(p) = prev {
+            caret += sf.kern(p, id);
+        }
+        let glyph = id.with_scale_and_position(scale, point(caret, baseline));
+        if let Some(outline) = font.outline_glyph(glyph) {
+            let b = outline.px_bounds();
+            let (ox, oy) = (b.min.x as i64, b.min.y as i64);
+            outline.draw(|gx, gy, cov| f(ox + gx as i64, oy + gy as i64, cov));
+        }
+        caret += sf.h_advance(id);
+        prev = Some(id);
+    }
+}
+
+/// Width of one line of text, px (sum of advances and kerning).
+fn line_width(s: &str, size: f64) -> f64 {
+    let font = font();
+    let sf = font.as_scaled(PxScale::from(size as f32));
+    let mut w = 0.0f32;
+    let mut prev = None;
+    for c in s.chars() {
+        let id = font.glyph_id(c);
+        if let Some(p) = prev {
+            w += sf.kern(p, id);
+        }
+        w += sf.h_advance(id);
+        prev = Some(id);
+    }
+    w as f64
+}
+
+/// Height of one line box at font size `size` px (ascent minus descent), px.
+pub fn line_height(size: f64) -> f64 {
+    let sf = font().as_scaled(PxScale::from(size as f32));
+    (sf.ascent() - sf.descent()) as f64
+}
 
 /// An RGB image, row-major from the top-left corner.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -69,9 +141,33 @@ impl Canvas {
         }
     }
 
+    /// Mixes `color` into pixel `(x, y)` with opacity `alpha` in [0, 1]; ignored outside.
+    #[inline]
+    pub fn blend(&mut self, x: i64, y: i64, color: Rgb, alpha: f32) {
+        if !(alpha > 0.0) {
+            return;
+        }
+        if let Some(i) = self.index(x, y) {
+            if alpha >= 1.0 {
+                self.pixels[i] = color;
+                return;
+            }
+            let p = &mut self.pixels[i];
+            for c in 0..3 {
+                let (a, b) = (p[c] as f32, color[c] as f32);
+                p[c] = (a + alpha * (b - a)).round().clamp(0.0, 255.0) as u8;
+            }
+        }
+    }
+
     /// Fills the whole canvas.
     pub fn fill(&mut self, color: Rgb) {
         self.pixels.fill(color);
+    }
+
+    /// The pixels as a flat RGB byte buffer (for plotters' bitmap backend).
+    pub fn bytes_mut(&mut self) -> &mut [u8] {
+        self.pixels.as_flattened_mut()
     }
 
     /// Fills the `w` x `h` px rectangle whose top-left pixel is `(x, y)`.
@@ -113,15 +209,33 @@ impl Canvas {
         }
     }
 
-    /// Straight line from `(x0, y0)` to `(x1, y1)` (px), `thickness` in px.
-    ///
-    /// Thickness up to 1 px gives a one-pixel (DDA) line; thicker lines are filled
-    /// rectangles with round caps, so polylines join without gaps.
+    /// Calls `coverage(px, py)` for every canvas pixel centre in the box `[x0, x1] x [y0, y1]`
+    /// (px) and blends `color` in with the returned coverage.
+    fn shade(&mut self, bbox: (f64, f64, f64, f64), color: Rgb, coverage: impl Fn(f64, f64) -> f64) {
+        let (x0, y0, x1, y1) = bbox;
+        let i0 = x0.floor().max(0.0);
+        let i1 = x1.ceil().min(self.width as f64 - 1.0);
+        let j0 = y0.floor().max(0.0);
+        let j1 = y1.ceil().min(self.height as f64 - 1.0);
+        if !(i0 <= i1 && j0 <= j1) {
+            return;
+        }
+        for j in j0 as i64..=j1 as i64 {
+            for i in i0 as i64..=i1 as i64 {
+                let a = coverage(i as f64, j as f64);
+                self.blend(i, j, color, a.clamp(0.0, 1.0) as f32);
+            }
+        }
+    }
+
+    /// Anti-aliased straight line from `(x0, y0)` to `(x1, y1)` (px) with round caps,
+    /// `thickness` px wide (at least 1 px), so polylines join without gaps.
     pub fn line(&mut self, x0: f64, y0: f64, x1: f64, y1: f64, color: Rgb, thickness: f64) {
         if ![x0, y0, x1, y1, thickness].iter().all(|v| v.is_finite()) {
             return;
         }
-        let pad = thickness.max(1.0) + 1.0;
+        let half = 0.5 * thickness.max(1.0);
+        let pad = half + 1.0;
         let clip = (
             -pad,
             -pad,
@@ -131,33 +245,23 @@ impl Canvas {
         let Some((x0, y0, x1, y1)) = clip_segment(x0, y0, x1, y1, clip) else {
             return;
         };
-        if thickness <= 1.0 {
-            let n = (x1 - x0).abs().max((y1 - y0).abs()).ceil() as i64;
-            for i in 0..=n {
-                let t = if n == 0 { 0.0 } else { i as f64 / n as f64 };
-                let x = x0 + t * (x1 - x0);
-                let y = y0 + t * (y1 - y0);
-                self.set(x.round() as i64, y.round() as i64, color);
-            }
-        } else {
-            let r = 0.5 * thickness;
-            let (dx, dy) = (x1 - x0, y1 - y0);
-            let len = dx.hypot(dy);
-            if len > 0.0 {
-                let (nx, ny) = (-dy / len * r, dx / len * r);
-                self.fill_polygon(
-                    &[
-                        (x0 + nx, y0 + ny),
-                        (x1 + nx, y1 + ny),
-                        (x1 - nx, y1 - ny),
-                        (x0 - nx, y0 - ny),
-                    ],
-                    color,
-                );
-            }
-            self.fill_circle(x0, y0, r, color);
-            self.fill_circle(x1, y1, r, color);
-        }
+        let (dx, dy) = (x1 - x0, y1 - y0);
+        let len2 = dx * dx + dy * dy;
+        let bbox = (
+            x0.min(x1) - pad,
+            y0.min(y1) - pad,
+            x0.max(x1) + pad,
+            y0.max(y1) + pad,
+        );
+        self.shade(bbox, color, |px, py| {
+            let t = if len2 > 0.0 {
+                (((px - x0) * dx + (py - y0) * dy) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let d = (px - x0 - t * dx).hypot(py - y0 - t * dy);
+            half + 0.5 - d
+        });
     }
 
     /// Polyline through `points` (px); non-finite points break it.
@@ -167,55 +271,38 @@ impl Canvas {
         }
     }
 
-    /// Filled disc of radius `r` px centred at `(cx, cy)` px; at least one pixel.
+    /// Anti-aliased filled disc of radius `r` px centred at `(cx, cy)` px. Discs smaller
+    /// than a pixel keep their area as the coverage of the nearest pixel.
     pub fn fill_circle(&mut self, cx: f64, cy: f64, r: f64, color: Rgb) {
         if !(cx.is_finite() && cy.is_finite() && r.is_finite()) || r < 0.0 {
             return;
         }
         if r < 0.5 {
-            self.set(cx.round() as i64, cy.round() as i64, color);
+            let a = (std::f64::consts::PI * r * r).min(1.0) as f32;
+            self.blend(cx.round() as i64, cy.round() as i64, color, a.max(0.25));
             return;
         }
-        let j0 = (cy - r).ceil().max(0.0);
-        let j1 = (cy + r).floor().min(self.height as f64 - 1.0);
-        if j0 > j1 {
-            return;
-        }
-        for j in j0 as i64..=j1 as i64 {
-            let dy = j as f64 - cy;
-            let dx = (r * r - dy * dy).max(0.0).sqrt();
-            self.span(cx - dx, cx + dx, j, color);
-        }
+        let bbox = (cx - r - 1.0, cy - r - 1.0, cx + r + 1.0, cy + r + 1.0);
+        self.shade(bbox, color, |px, py| r + 0.5 - (px - cx).hypot(py - cy));
     }
 
-    /// Circle outline of radius `r` px centred at `(cx, cy)` px, `thickness` px wide.
+    /// Anti-aliased circle outline of radius `r` px centred at `(cx, cy)` px, `thickness`
+    /// px wide (at least 1 px).
     pub fn circle(&mut self, cx: f64, cy: f64, r: f64, color: Rgb, thickness: f64) {
         if ![cx, cy, r, thickness].iter().all(|v| v.is_finite()) || r < 0.0 {
             return;
         }
         let half = 0.5 * thickness.max(1.0);
-        let ro = r + half;
-        let ri = (r - half).max(0.0);
-        let j0 = (cy - ro).ceil().max(0.0);
-        let j1 = (cy + ro).floor().min(self.height as f64 - 1.0);
-        if j0 > j1 {
-            return;
-        }
-        for j in j0 as i64..=j1 as i64 {
-            let dy = j as f64 - cy;
-            let ao = (ro * ro - dy * dy).max(0.0).sqrt();
-            if dy.abs() < ri {
-                let ai = (ri * ri - dy * dy).sqrt();
-                self.span(cx - ao, cx - ai, j, color);
-                self.span(cx + ai, cx + ao, j, color);
-            } else {
-                self.span(cx - ao, cx + ao, j, color);
-            }
-        }
+        let ro = r + half + 1.0;
+        let bbox = (cx - ro, cy - ro, cx + ro, cy + ro);
+        self.shade(bbox, color, |px, py| {
+            half + 0.5 - ((px - cx).hypot(py - cy) - r).abs()
+        });
     }
 
     /// Filled polygon (px vertices, implicitly closed), even-odd rule: a pixel is
-    /// filled when its centre is inside.
+    /// filled when its centre is inside. Not anti-aliased, so polygons sharing edges
+    /// tile without seams.
     pub fn fill_polygon(&mut self, points: &[(f64, f64)], color: Rgb) {
         if points.len() < 3 || !points.iter().all(|p| p.0.is_finite() && p.1.is_finite()) {
             return;
@@ -250,61 +337,40 @@ impl Canvas {
         }
     }
 
-    /// Draws `s` with its top-left corner at `(x, y)` px; glyphs are `8 * scale` px.
-    /// `'\n'` starts a new line; characters without a glyph print as `?`.
-    pub fn text(&mut self, x: i64, y: i64, s: &str, color: Rgb, scale: u32) {
-        let k = scale.max(1) as i64;
-        let (mut cx, mut cy) = (x, y);
-        for c in s.chars() {
-            if c == '\n' {
-                cx = x;
-                cy += LINE_PX * k;
-                continue;
-            }
-            for (row, bits) in glyph(c).iter().enumerate() {
-                for col in 0..8 {
-                    if bits >> col & 1 == 1 {
-                        self.fill_rect(cx + col * k, cy + row as i64 * k, k, k, color);
-                    }
-                }
-            }
-            cx += 8 * k;
+    /// Draws `s` in the bundled font at `size` px with the top-left corner of its first
+    /// line box at `(x, y)` px. `'\n'` starts a new line.
+    pub fn text(&mut self, x: i64, y: i64, s: &str, color: Rgb, size: f64) {
+        for (k, line) in s.split('\n').enumerate() {
+            let top = y + (k as f64 * LINE_SPACING * size).round() as i64;
+            layout_line(line, size, |u, v, a| self.blend(x + u, top + v, color, a));
         }
     }
 
     /// Draws `s` horizontally centred on `cx`, top at `y` (px).
-    pub fn text_centered(&mut self, cx: i64, y: i64, s: &str, color: Rgb, scale: u32) {
-        let x = cx - text_width(s, scale) as i64 / 2;
-        self.text(x, y, s, color, scale);
+    pub fn text_centered(&mut self, cx: i64, y: i64, s: &str, color: Rgb, size: f64) {
+        let x = cx - (text_width(s, size) / 2.0).round() as i64;
+        self.text(x, y, s, color, size);
     }
 
     /// Draws one line of text rotated 90 degrees counter-clockwise (reading upwards),
     /// e.g. a y-axis label. `(x, y)` is the bottom-left corner of the rotated box,
-    /// which is `8 * scale` px wide and `text_width(s, scale)` px tall.
-    pub fn text_vertical(&mut self, x: i64, y: i64, s: &str, color: Rgb, scale: u32) {
-        let k = scale.max(1) as i64;
-        for (i, c) in s.chars().filter(|&c| c != '\n').enumerate() {
-            for (row, bits) in glyph(c).iter().enumerate() {
-                for col in 0..8 {
-                    if bits >> col & 1 == 1 {
-                        let u = i as i64 * 8 + col;
-                        self.fill_rect(x + row as i64 * k, y - (u + 1) * k, k, k, color);
-                    }
-                }
-            }
-        }
+    /// which is [`line_height`] px wide and [`text_width`] px tall.
+    pub fn text_vertical(&mut self, x: i64, y: i64, s: &str, color: Rgb, size: f64) {
+        let line = s.split('\n').next().unwrap_or("");
+        layout_line(line, size, |u, v, a| self.blend(x + v, y - 1 - u, color, a));
     }
 
     /// Horizontal colour bar in the box `rect = (x, y, w, h)` px. `map` gets the
     /// fraction `t` in [0, 1] from left to right (e.g. [`colormap`], or
-    /// `|t| diverging(2.0 * t - 1.0)`). `range = (min, max)` is printed under the ends
-    /// and the middle, `label` centred above the bar.
+    /// `|t| diverging(2.0 * t - 1.0)`). `range = (min, max)` is the value at the ends;
+    /// nicely rounded ticks with labels (`size` px) go under the bar and `label`
+    /// (the quantity with its unit) centred above it.
     pub fn colorbar(
         &mut self,
         rect: (i64, i64, u32, u32),
         range: (f64, f64),
         label: &str,
-        scale: u32,
+        size: f64,
         map: impl Fn(f64) -> Rgb,
     ) {
         let (x, y, w, h) = rect;
@@ -320,25 +386,28 @@ impl Canvas {
             self.fill_rect(x + i as i64, y, 1, h as i64, map(t));
         }
         self.rect(x - 1, y - 1, w as i64 + 2, h as i64 + 2, BLACK);
-        let k = scale.max(1) as i64;
-        let glyph = GLYPH_PX as i64 * k;
-        let ty = y + h as i64 + 3 * k;
         let (min, max) = range;
-        let right = x + w as i64;
-        for (pos, v) in [
-            (x, min),
-            (x + w as i64 / 2, 0.5 * (min + max)),
-            (right, max),
-        ] {
-            self.fill_rect(pos, y + h as i64, 1, 2 * k, BLACK);
-            let s = format_compact(v);
-            let tw = text_width(&s, scale) as i64;
-            // Keep the end labels under the bar instead of centring them on its edge.
-            let tx = (pos - tw / 2).clamp(x - glyph, (right + glyph - tw).max(x - glyph));
-            self.text(tx, ty, &s, BLACK, scale);
+        let tick = (0.4 * size).round() as i64;
+        let ty = y + h as i64 + tick + 2;
+        if min.is_finite() && max.is_finite() && max > min {
+            let target = ((w as f64 / (6.0 * size)) as usize).clamp(2, 8);
+            let ticks = super::plot::nice_ticks(min, max, target);
+            let labels = super::plot::format_ticks(&ticks.values, ticks.step);
+            let eps = 1e-9 * (max - min);
+            for (v, s) in ticks.values.iter().zip(&labels) {
+                if *v < min - eps || *v > max + eps {
+                    continue;
+                }
+                let pos = x + ((v - min) / (max - min) * (w as f64 - 1.0)).round() as i64;
+                self.fill_rect(pos, y + h as i64, 1, tick, BLACK);
+                self.text_centered(pos, ty, s, BLACK, size);
+            }
+        } else {
+            self.text_centered(x + w as i64 / 2, ty, &format_compact(min), BLACK, size);
         }
         if !label.is_empty() {
-            self.text_centered(x + w as i64 / 2, y - glyph - 3 * k, label, BLACK, scale);
+            let ly = y - 4 - line_height(size).ceil() as i64;
+            self.text_centered(x + w as i64 / 2, ly, label, BLACK, size);
         }
     }
 
@@ -368,27 +437,28 @@ impl Canvas {
     }
 }
 
-/// The 8x8 glyph of `c` (ASCII, Latin-1 and Greek), `?` when there is none.
-/// Each byte is a row from the top; bit 0 is the leftmost pixel.
-fn glyph(c: char) -> [u8; 8] {
-    BASIC_FONTS
-        .get(c)
-        .or_else(|| LATIN_FONTS.get(c))
-        .or_else(|| GREEK_FONTS.get(c))
-        .or_else(|| BASIC_FONTS.get('?'))
-        .unwrap_or([0; 8])
+/// Width of the widest line of `s` drawn with [`Canvas::text`] at `size` px, px.
+pub fn text_width(s: &str, size: f64) -> f64 {
+    s.split('\n')
+        .map(|l| line_width(l, size))
+        .fold(0.0, f64::max)
 }
 
-/// Width of the widest line of `s` drawn with [`Canvas::text`], px.
-pub fn text_width(s: &str, scale: u32) -> u32 {
-    let chars = s.split('\n').map(|l| l.chars().count()).max().unwrap_or(0);
-    chars as u32 * GLYPH_PX * scale.max(1)
+/// Height of `s` drawn with [`Canvas::text`] at `size` px (all lines), px.
+pub fn text_height(s: &str, size: f64) -> f64 {
+    let lines = s.split('\n').count() as f64;
+    (lines - 1.0) * LINE_SPACING * size + line_height(size)
 }
 
-/// Height of `s` drawn with [`Canvas::text`] (all lines), px.
-pub fn text_height(s: &str, scale: u32) -> u32 {
-    let lines = s.split('\n').count() as u32;
-    ((lines - 1) * LINE_PX as u32 + GLYPH_PX) * scale.max(1)
+/// The largest font size up to `size` px (down to `min` px) at which `s` is at most
+/// `width` px wide.
+pub fn fit_size(s: &str, size: f64, min: f64, width: f64) -> f64 {
+    let w = text_width(s, size);
+    if w <= width || w <= 0.0 {
+        size
+    } else {
+        (size * width / w).floor().max(min)
+    }
 }
 
 /// Clips the segment `(x0, y0)-(x1, y1)` to the box `(xmin, ymin, xmax, ymax)`
@@ -638,19 +708,36 @@ mod tests {
         assert_eq!(c.get(0, 5), Some(BLACK));
     }
 
+    /// Amount of ink: the sum over pixels of how far each is from white towards black.
+    fn ink(c: &Canvas) -> f64 {
+        c.pixels
+            .iter()
+            .map(|p| p.iter().map(|&v| 255.0 - v as f64).sum::<f64>() / (3.0 * 255.0))
+            .sum()
+    }
+
     #[test]
     fn circles_and_polygons() {
+        // An anti-aliased disc carries its area in ink, and its inside is solid.
         let mut c = Canvas::new(41, 41, WHITE);
-        c.fill_circle(20.0, 20.0, 10.0, BLACK);
-        let n = count(&c, BLACK) as f64;
-        assert!((n - std::f64::consts::PI * 100.0).abs() < 20.0, "{n}");
+        c.fill_circle(20.3, 19.8, 10.0, BLACK);
+        let n = ink(&c);
+        assert!((n - std::f64::consts::PI * 100.0).abs() < 3.0, "{n}");
+        assert_eq!(c.get(20, 20), Some(BLACK));
+        assert_eq!(c.get(20, 31), Some(WHITE));
+        // Edge pixels are partly covered.
+        assert!(c.pixels.iter().any(|p| p[0] > 20 && p[0] < 235));
+        // A sub-pixel disc still shows.
+        let mut c = Canvas::new(5, 5, WHITE);
+        c.fill_circle(2.0, 2.0, 0.2, BLACK);
+        assert!(ink(&c) > 0.1);
         let mut c = Canvas::new(41, 41, WHITE);
         c.circle(20.0, 20.0, 10.0, BLACK, 1.0);
         assert_eq!(c.get(20, 20), Some(WHITE));
         assert_eq!(c.get(30, 20), Some(BLACK));
         assert_eq!(c.get(20, 10), Some(BLACK));
-        let n = count(&c, BLACK) as f64;
-        assert!((n - 2.0 * std::f64::consts::PI * 10.0).abs() < 15.0, "{n}");
+        let n = ink(&c);
+        assert!((n - 2.0 * std::f64::consts::PI * 10.0).abs() < 3.0, "{n}");
         // Square 10x10 px and a square with a square hole (even-odd).
         let mut c = Canvas::new(41, 41, WHITE);
         c.fill_polygon(&[(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)], BLACK);
@@ -674,40 +761,57 @@ mod tests {
     }
 
     #[test]
-    fn text_draws_glyphs() {
-        assert_eq!(text_width("abc", 1), 24);
-        assert_eq!(text_width("ab\nabcd", 2), 64);
-        assert_eq!(text_height("a\nb", 1), 18);
+    fn thick_line_has_its_area() {
+        // 20 px long, 4 px wide, round caps: 80 + pi * 4 px of ink.
         let mut c = Canvas::new(40, 20, WHITE);
-        c.text(0, 0, "Hi", BLACK, 1);
-        let n = count(&c, BLACK);
-        assert!(n > 10);
-        // Nothing below row 8 or right of column 16.
-        for y in 0..20 {
-            for x in 0..40 {
-                if x >= 16 || y >= 8 {
-                    assert_eq!(c.get(x, y), Some(WHITE));
+        c.line(10.0, 10.0, 30.0, 10.0, BLACK, 4.0);
+        let n = ink(&c);
+        let want = 80.0 + std::f64::consts::PI * 4.0;
+        assert!((n - want).abs() < 3.0, "{n} vs {want}");
+    }
+
+    #[test]
+    fn text_draws_glyphs() {
+        let size = 16.0;
+        let w = text_width("Hi", size);
+        assert!(w > 10.0 && w < 30.0, "{w}");
+        assert!(text_width("ab\nabcd", size) > text_width("ab", size));
+        assert!((text_height("a\nb", size) - (LINE_SPACING * size + line_height(size))).abs() < 1e-9);
+        let mut c = Canvas::new(60, 30, WHITE);
+        c.text(2, 2, "Hi", BLACK, size);
+        let n = ink(&c);
+        assert!(n > 20.0, "{n}");
+        // All ink inside the text box.
+        let (bw, bh) = (2 + w.ceil() as i64 + 1, 2 + line_height(size).ceil() as i64 + 1);
+        for y in 0..30 {
+            for x in 0..60 {
+                if x >= bw || y >= bh {
+                    assert_eq!(c.get(x, y), Some(WHITE), "({x}, {y})");
                 }
             }
         }
-        // Scale 2 quadruples the pixels; non-ASCII glyphs exist.
-        let mut c2 = Canvas::new(40, 20, WHITE);
-        c2.text(0, 0, "Hi", BLACK, 2);
-        assert_eq!(count(&c2, BLACK), 4 * n);
-        let mut c3 = Canvas::new(40, 20, WHITE);
-        c3.text(0, 0, "σε°", BLACK, 1);
-        assert!(count(&c3, BLACK) > 10);
-        // Vertical text has the same pixel count, inside an 8 x 16 box above (0, 19).
-        let mut v = Canvas::new(40, 20, WHITE);
-        v.text_vertical(0, 19, "Hi", BLACK, 1);
-        assert_eq!(count(&v, BLACK), n);
-        for y in 0..20 {
-            for x in 0..40 {
-                if x >= 8 || y < 3 {
-                    assert_eq!(v.get(x, y), Some(WHITE));
+        // A larger size has more ink; Greek and symbols have glyphs.
+        let mut c2 = Canvas::new(120, 60, WHITE);
+        c2.text(0, 0, "Hi", BLACK, 2.0 * size);
+        assert!(ink(&c2) > 3.0 * n);
+        let mut c3 = Canvas::new(60, 30, WHITE);
+        c3.text(0, 0, "σε°", BLACK, size);
+        assert!(ink(&c3) > 20.0);
+        // Vertical text has the same ink, in a box above (0, 59).
+        let mut v = Canvas::new(30, 60, WHITE);
+        v.text_vertical(0, 59, "Hi", BLACK, size);
+        assert!((ink(&v) - n).abs() < 0.05 * n, "{} vs {n}", ink(&v));
+        for y in 0..60 {
+            for x in 0..30 {
+                if x > line_height(size).ceil() as i64 || y < 59 - w.ceil() as i64 - 1 {
+                    assert_eq!(v.get(x, y), Some(WHITE), "({x}, {y})");
                 }
             }
         }
+        // Shrinking to fit.
+        let s = fit_size("a long legend line", 20.0, 8.0, 100.0);
+        assert!(text_width("a long legend line", s) <= 100.0 && s >= 8.0);
+        assert_eq!(fit_size("x", 20.0, 8.0, 100.0), 20.0);
     }
 
     #[test]
@@ -731,7 +835,7 @@ mod tests {
     #[test]
     fn colorbar_draws() {
         let mut c = Canvas::new(300, 60, WHITE);
-        c.colorbar((20, 20, 260, 12), (0.0, 2.5e7), "stress (Pa)", 1, colormap);
+        c.colorbar((20, 20, 260, 12), (0.0, 2.5e7), "stress (Pa)", 12.0, colormap);
         assert_eq!(c.get(21, 25), Some(colormap(1.0 / 259.0)));
         assert_eq!(c.get(279, 25), Some(colormap(1.0)));
         assert!(count(&c, BLACK) > 100);

@@ -620,7 +620,25 @@ fn draw_legend(
         }
         n
     };
-    let (bx, by) = corners.into_iter().min_by_key(|&c| hidden(c)).unwrap();
+    // Markers and their labels must stay visible: a corner that covers one costs more than
+    // any number of curve points.
+    let markers: Vec<(i64, i64, i64, i64)> = spec
+        .markers
+        .iter()
+        .filter_map(|m| marker_layout(spec, m, f, size))
+        .flat_map(|((px, py), label)| {
+            let r = (0.4 * size).ceil() as i64 + 2;
+            let dot = (px.round() as i64 - r, py.round() as i64 - r, 2 * r, 2 * r);
+            std::iter::once(dot).chain(label)
+        })
+        .collect();
+    let covers = |(bx, by): (i64, i64)| {
+        markers
+            .iter()
+            .filter(|&&(x, y, w, h)| x < bx + bw && bx < x + w && y < by + bh && by < y + h)
+            .count()
+    };
+    let (bx, by) = corners.into_iter().min_by_key(|&c| (covers(c), hidden(c))).unwrap();
     canvas.fill_rect(bx, by, bw, bh, WHITE);
     canvas.rect(bx, by, bw, bh, [160, 160, 160]);
     let thickness = (size / 7.0).max(2.0);
@@ -638,34 +656,44 @@ fn draw_legend(
     }
 }
 
+/// Where a marker goes: its centre (px) and, when it has a label, the label's box
+/// `(x, y, w, h)` px: up-right of the point, flipped left/down when it would leave the frame.
+/// `None` for a marker that cannot be drawn.
+fn marker_layout(spec: &PlotSpec, m: &Marker, f: &Frame, size: f64) -> Option<((f64, f64), Option<(i64, i64, i64, i64)>)> {
+    if !(m.x.is_finite() && m.y.is_finite()) || (spec.log_x && m.x <= 0.0) {
+        return None;
+    }
+    let (px, py) = (f.px(m.x), f.py(m.y));
+    if m.label.is_empty() {
+        return Some(((px, py), None));
+    }
+    let lh = line_height(size).ceil() as i64;
+    let tw = text_width(&m.label, size).ceil() as i64;
+    let gap = (0.7 * size) as i64;
+    let (pxi, pyi) = (px.round() as i64, py.round() as i64);
+    let mut tx = pxi + gap;
+    if tx + tw > f.left + f.fw {
+        tx = pxi - gap - tw;
+    }
+    let mut ty = pyi - gap - lh;
+    if ty < f.top {
+        ty = pyi + gap;
+    }
+    let tx = tx.clamp(f.left + 2, (f.left + f.fw - tw - 2).max(f.left + 2));
+    Some(((px, py), Some((tx, ty, tw, lh))))
+}
+
 /// Markers: a circle at the point and its label on a white patch beside it.
 fn draw_markers(canvas: &mut Canvas, spec: &PlotSpec, f: &Frame, size: f64) {
-    let lh = line_height(size).ceil() as i64;
-    let r = 0.4 * size;
     for m in &spec.markers {
-        if !(m.x.is_finite() && m.y.is_finite()) || (spec.log_x && m.x <= 0.0) {
+        let Some(((px, py), label)) = marker_layout(spec, m, f, size) else {
             continue;
+        };
+        canvas.circle(px, py, 0.4 * size, MARKER_COLOR, 2.0);
+        if let Some((tx, ty, tw, lh)) = label {
+            canvas.fill_rect(tx - 2, ty - 1, tw + 4, lh + 2, WHITE);
+            canvas.text(tx, ty, &m.label, BLACK, size);
         }
-        let (px, py) = (f.px(m.x), f.py(m.y));
-        canvas.circle(px, py, r, MARKER_COLOR, 2.0);
-        if m.label.is_empty() {
-            continue;
-        }
-        let tw = text_width(&m.label, size).ceil() as i64;
-        let gap = (r + 0.3 * size) as i64;
-        let (pxi, pyi) = (px.round() as i64, py.round() as i64);
-        // Up-right of the point, flipped left/down when it would leave the frame.
-        let mut tx = pxi + gap;
-        if tx + tw > f.left + f.fw {
-            tx = pxi - gap - tw;
-        }
-        let mut ty = pyi - gap - lh;
-        if ty < f.top {
-            ty = pyi + gap;
-        }
-        let tx = tx.clamp(f.left + 2, (f.left + f.fw - tw - 2).max(f.left + 2));
-        canvas.fill_rect(tx - 2, ty - 1, tw + 4, lh + 2, WHITE);
-        canvas.text(tx, ty, &m.label, BLACK, size);
     }
 }
 

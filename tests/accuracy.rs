@@ -37,19 +37,22 @@ fn ladder_on_a_small_specimen() {
     let tmp = tempfile::tempdir().unwrap();
     let scene = write_scene(tmp.path(), "s.toml", &small(100.0, ""));
     let out = tmp.path().join("acc");
-    let args = ["accuracy", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--knobs", "dt_safety=0.2:0.5:0.9,density_scaling=16:256", "--jobs", "2", "--threads", "1"];
+    // the ladder starts at the reference preset's dt_safety, so that case equals the reference
+    let ref_dt = mesofrac::presets::REFERENCE.dt_safety;
+    let knobs = format!("dt_safety={ref_dt}:0.5:0.9,density_scaling=16:256");
+    let args = ["accuracy", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--knobs", &knobs, "--jobs", "2", "--threads", "1"];
     let o = mesofrac(&args);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     for f in ["accuracy.csv", "accuracy.md", "pareto.png", "cases/reference/summary.json", "cases/reference.case.json", "cases/noise/summary.json"] {
         assert!(out.join(f).exists(), "{f} missing");
     }
-    assert!(stdout(&o).contains("| dt_safety | 0.2 (= reference) |"), "{}", stdout(&o));
+    assert!(stdout(&o).contains(&format!("| dt_safety | {ref_dt} (= reference) |")), "{}", stdout(&o));
     let rows = table(&out);
     let get = |id: &str| &rows.iter().find(|r| r.0 == id).unwrap_or_else(|| panic!("no row {id}")).1;
     // the reference, and a knob value equal to it, have zero error
-    for id in ["reference", "dt_safety=0.2"] {
+    for id in ["reference".to_string(), format!("dt_safety={ref_dt}")] {
         for k in ["err_strength", "err_strain_at_peak", "err_modulus"] {
-            assert_eq!(num(get(id), k), 0.0, "{id} {k}");
+            assert_eq!(num(get(&id), k), 0.0, "{id} {k}");
         }
     }
     assert!(num(get("reference"), "max_rss_mib") > 1.0);

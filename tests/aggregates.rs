@@ -1,21 +1,21 @@
 //! Rigid and breakable aggregates (SPEC.md section 4, issue 4).
 
+mod common;
+use common::*;
 use mesofrac::builders::small_scene_text;
 use mesofrac::pipeline::Stage;
 use mesofrac::run::Job;
-use mesofrac::scene::Scene;
+use mesofrac::scene::{AggregateModel, Scene};
 
-fn job(text: &str) -> Job {
-    Job::start(Scene::parse(text, "test").unwrap(), text.to_string()).unwrap()
-}
-
-fn rigid_text() -> String {
-    small_scene_text(9, 200.0).replace("model = \"breakable\"", "model = \"rigid\"")
+fn rigid_scene() -> Scene {
+    let mut s = scene(&small_scene_text(9, 200.0));
+    s.aggregate.model = AggregateModel::Rigid;
+    s
 }
 
 #[test]
 fn rigid_clump_mass_inertia_and_rigid_motion() {
-    let mut j = job(&rigid_text());
+    let mut j = job_of(rigid_scene());
     assert!(j.pipeline.stages.contains(&Stage::Clumps));
     let (c, p) = (&j.state.clumps, &j.state.particles);
     assert!(c.len() >= 5, "{} clumps", c.len());
@@ -78,9 +78,13 @@ impl ClumpStart for Job {
 #[test]
 fn stronger_aggregates_break_less() {
     // a high rate and a long post-peak branch so that aggregates do fracture
-    let base = small_scene_text(4, 300.0).replace("max_strain = 0.03", "max_strain = 0.03\nstop_after_peak_ratio = 0.4");
-    let mut weak = job(&base.replace("[loading]", "strength_factor = 2.0\n[loading]"));
-    let mut strong = job(&base.replace("[loading]", "strength_factor = 10.0\n[loading]"));
+    let with_factor = |f: f64| {
+        let mut s = scene(&small_scene_text(4, 300.0));
+        s.loading.stop_after_peak_ratio = 0.4;
+        s.aggregate.strength_factor = f;
+        job_of(s)
+    };
+    let (mut weak, mut strong) = (with_factor(2.0), with_factor(10.0));
     weak.advance(None, |_| {}).unwrap();
     strong.advance(None, |_| {}).unwrap();
     let (bw, bs) = (weak.state.counters.broken[2], strong.state.counters.broken[2]);

@@ -15,10 +15,6 @@ fn wet_text(extra_fluid: &str, extra_numerics: &str) -> String {
         .replace("[output]", &format!("[fluid]\nmodel = \"two-phase\"\nsaturation = 0.8\n{extra_fluid}\n[numerics]\n{extra_numerics}\n[output]"))
 }
 
-fn job(text: &str) -> Job {
-    Job::start(Scene::parse(text, "test").unwrap(), text.to_string()).unwrap()
-}
-
 #[test]
 fn permeability_mode_reports_and_calibrates() {
     let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/permeability_10mm.toml");
@@ -92,7 +88,10 @@ fn remesh_at_every_step_stays_finite_and_conserves() {
 #[test]
 fn wet_runs_are_thread_count_invariant_and_replay() {
     let d = tempfile::tempdir().unwrap();
-    let text = wet_text("", "").replace("max_strain = 0.03", "max_strain = 0.03\nmax_steps = 300").replace("[output]", "[output]\nvtk_every = 150");
+    let text = wet_text("", "")
+        .replace("max_strain = 0.03", "max_strain = 0.03\nmax_steps = 300")
+        .replace("pictures = false", "pictures = true\nvtk_every = 150");
+    assert!(text.contains("pictures = true") && text.contains("max_steps = 300"));
     let scene = write_scene(d.path(), "w.toml", &text);
     let mut m = Vec::new();
     for t in ["1", "3"] {
@@ -108,7 +107,8 @@ fn wet_runs_are_thread_count_invariant_and_replay() {
     assert!(s["max_pore_pressure_mpa"].as_f64().unwrap() > 0.1);
     let curve = std::fs::read_to_string(out.join("curve.csv")).unwrap();
     assert!(curve.lines().next().unwrap().ends_with("mean_pore_pressure_mpa,max_pore_pressure_mpa,max_fluid_velocity_m_s,water_mass_kg,air_mass_kg,plate_work_j"));
-    assert!(out.join("pore_pressure.png").exists() || !text.contains("pictures = true"));
+    // pictures are on: the wet run draws its pore-pressure map
+    assert!(out.join("pore_pressure.png").exists(), "no pore_pressure.png");
     let cells = mesofrac::output::vtk::read_pvd(&out.join("cells.pvd")).unwrap();
     assert!(cells.len() >= 2);
     let v = mesofrac::output::vtk::read_vtu_summary(&out.join(&cells[0].file)).unwrap();
@@ -177,7 +177,9 @@ fn saturated_specimen_at_100_per_second_is_stronger_than_dry() {
     };
     let ((fd, ed), (fw, ew)) = (strength(&dry), strength(&wet));
     eprintln!("50 mm, 100 1/s: dry {fd:.1} MPa at {:.3} %, wet {fw:.1} MPa at {:.3} % ({:+.1} %)", 100.0 * ed, 100.0 * ew, 100.0 * (fw / fd - 1.0));
-    assert!(fd > 30.0, "dry strength {fd} MPa");
+    // the measured 59.8 MPa (above), within 10 % so that a legitimate model change passes
+    // and a broken calibration (the published 83 MPa is further off) does not
+    assert!((fd / 59.8 - 1.0).abs() < 0.10, "dry strength {fd} MPa, measured before 59.8 MPa");
     assert!(fw > fd, "wet {fw} MPa is not stronger than dry {fd} MPa");
 }
 

@@ -24,7 +24,11 @@ fn a_run_writes_summary_curve_pictures_and_vtk() {
     for k in ["strength_mpa", "strain_at_peak", "modulus_gpa", "particles", "bonds", "broken_itz", "broken_mortar", "broken_aggregate", "steps", "dt", "wall_seconds", "stage_seconds", "final_state_hash", "damage"] {
         assert!(!s[k].is_null(), "summary lacks {k}");
     }
-    assert!(s["strength_mpa"].as_f64().unwrap() > 1.0);
+    // measured in this tree for this scene (seed 2, 200 1/s): 3.626 MPa at strain 0.432 %;
+    // within 10 % and 20 %, so that a legitimate model change passes and a broken law does not
+    let (fc, eps) = (s["strength_mpa"].as_f64().unwrap(), s["strain_at_peak"].as_f64().unwrap());
+    assert!((fc / 3.626 - 1.0).abs() < 0.10, "strength {fc} MPa, measured before 3.626 MPa");
+    assert!((eps / 4.32e-3 - 1.0).abs() < 0.20, "strain at peak {eps}, measured before 4.32e-3");
     assert!(s["stage_seconds"]["contacts"].as_f64().unwrap() > 0.0);
     assert!(s["damage"]["damage_at_peak"].as_f64().unwrap() > 0.0);
     assert!(s["damage"]["strain_at_1pct_broken"]["mortar"].as_f64().unwrap() > 0.0);

@@ -37,14 +37,50 @@ fn thread_count_and_repeat_runs_give_identical_manifests() {
     assert_eq!(m3, m3b, "repeat run");
 }
 
+/// Output cadences (curve `every`, `hash_every`, `snapshot_every`) change what is written,
+/// never the physics: the state hashes agree at every step both runs hashed, the curve rows agree
+/// at every step both wrote, and the final states are the same.
 #[test]
 fn output_cadence_does_not_change_physics() {
     let d = tempfile::tempdir().unwrap();
-    let a = manifest(&run(d.path(), "a", &scene_text(""), &["--steps", "300"]));
-    let b_text = scene_text("").replace("every = 20\n", "every = 7\n");
-    assert_ne!(b_text, scene_text(""));
-    let b = manifest(&run(d.path(), "b", &b_text, &["--steps", "300"]));
-    assert_eq!(a, b);
+    let a_text = scene_text("");
+    let a = mesofrac::replay::manifest::Manifest::parse(&manifest(&run(d.path(), "a", &a_text, &["--steps", "300"]))).unwrap();
+    let b_text = a_text.replace("every = 20\n", "every = 7\n").replace("hash_every = 50\n", "hash_every = 30\n").replace("snapshot_every = 500\n", "snapshot_every = 90\n");
+    for key in ["\nevery = 7\n", "hash_every = 30\n", "snapshot_every = 90\n"] {
+        assert!(b_text.contains(key), "{key} not set");
+    }
+    let b_dir = run(d.path(), "b", &b_text, &["--steps", "300"]);
+    let b = mesofrac::replay::manifest::Manifest::parse(&manifest(&b_dir)).unwrap();
+    assert_ne!(a.entries.len(), b.entries.len(), "the hash cadence took effect");
+    let mut common = 0;
+    for (step, _, h) in &a.entries {
+        if let Some(hb) = b.hash_at(*step) {
+            assert_eq!(h, hb, "state hash at step {step}");
+            common += 1;
+        }
+    }
+    // steps 150 and 300 are on both hash cadences (50, 30); 300 is also the final state
+    assert!(common >= 2, "{common} common hashed steps");
+    assert_eq!(a.entries.last().unwrap().0, 300);
+    assert_eq!(a.entries.last(), b.entries.last());
+    // snapshots on each run's cadence (and step 0): b at 90, 180, 270; a none but step 0
+    let snaps = |dir: &std::path::Path| (1..300u64).filter(|k| dir.join(format!("replay/snap_{k:09}.mfs")).exists()).collect::<Vec<_>>();
+    assert_eq!(snaps(&b_dir), [90, 180, 270]);
+    assert_eq!(snaps(&d.path().join("a")), Vec::<u64>::new());
+    let rows = |dir: &std::path::Path| {
+        let text = std::fs::read_to_string(dir.join("curve.csv")).unwrap();
+        text.lines().skip(1).map(|l| (l.split(',').next().unwrap().parse::<u64>().unwrap(), l.to_string())).collect::<Vec<_>>()
+    };
+    let (ra, rb) = (rows(&d.path().join("a")), rows(&b_dir));
+    let mut shared = 0;
+    for (step, line) in &ra {
+        if let Some((_, lb)) = rb.iter().find(|(s, _)| s == step) {
+            assert_eq!(line, lb, "curve row at step {step}");
+            shared += 1;
+        }
+    }
+    // steps 140 and 280 are on both curve cadences (20, 7), and the last row
+    assert!(shared >= 3, "{shared} common curve rows");
 }
 
 #[test]

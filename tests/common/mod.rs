@@ -64,3 +64,18 @@ pub fn assert_clean_exit(o: &Output, what: &str) {
     assert!(matches!(code, Some(0) | Some(2)), "{what}: exit {:?}; stderr: {}", o.status, stderr(o));
     assert!(!stderr(o).contains("panicked"), "{what} panicked: {}", stderr(o));
 }
+
+/// A job started from scene text (the text is kept as the run's scene source).
+pub fn job(text: &str) -> mesofrac::run::Job {
+    mesofrac::run::Job::start(mesofrac::scene::Scene::parse(text, "test").unwrap(), text.to_string()).unwrap()
+}
+
+/// A scene value parsed from text, to be changed field by field before [`job_of`].
+pub fn scene(text: &str) -> mesofrac::scene::Scene {
+    mesofrac::scene::Scene::parse(text, "test").unwrap()
+}
+
+/// A job started from a scene value.
+pub fn job_of(scene: mesofrac::scene::Scene) -> mesofrac::run::Job {
+    mesofrac::run::Job::start(scene, String::new()).unwrap()
+}

@@ -27,8 +27,12 @@ fn permeability_mode_reports_and_calibrates() {
     for key in ["pore_model", "residual_aperture", "pressure_drop_pa", "cells", "channels"] {
         assert!(!v[key].is_null(), "{key}");
     }
-    // the intact network with w0 = 1.3 um is near the published 4e-16 m^2
-    assert!(k > 1e-16 && k < 2e-15, "kappa {k}");
+    // the intact network with the scene's w0 (1.3 um) is near the published 4e-16 m^2:
+    // measured 4.414e-16 m^2 in this tree, asserted within 5 % of that (and so within 15 % of
+    // the published value)
+    let w0_scene = Scene::parse(&std::fs::read_to_string(scene).unwrap(), "permeability_10mm.toml").unwrap().fluid.residual_aperture;
+    assert_eq!(v["residual_aperture"].as_f64().unwrap(), w0_scene);
+    assert!((k / 4.414e-16 - 1.0).abs() < 0.05, "kappa {k} m^2, measured before 4.414e-16");
     assert!(out.join("network.png").exists());
     // independent of the pressure drop
     let o2 = mesofrac(&["permeability", scene, "--dp", "1000"]);
@@ -41,7 +45,7 @@ fn permeability_mode_reports_and_calibrates() {
     assert!((v3["kappa_m2"].as_f64().unwrap() - 4e-16).abs() < 1e-3 * 4e-16);
     let w0 = v3["residual_aperture"].as_f64().unwrap();
     // kappa ~ w0^3 where the S2S channels control it
-    let expect = 1.3e-6 * (4e-16 / k).cbrt();
+    let expect = w0_scene * (4e-16 / k).cbrt();
     assert!((w0 - expect).abs() < 0.05 * expect, "w0 {w0} vs cube-law estimate {expect}");
 }
 

@@ -192,6 +192,31 @@ pub fn build_mesh(p: &Packing, mp: &MeshParams) -> Result<Mesh, String> {
     if n < 3 {
         return Err(format!("{n} particles: a pore network needs at least 3"));
     }
+    let v = vertices(p, mp);
+    let (raw, skipped) = triangulate(&v, n)?;
+    let n32 = n as u32;
+    let (tri, tri_nbr, tri_constraint) = canonical_triangles(&raw, p.pairs, &v.plate, n32);
+    drop(raw);
+    let Vertices { vx, vy, vr, plate, bbox, .. } = v;
+    let mut mesh = Mesh { n_particles: n32, plate_vertices: plate, vx, vy, vr, tri, tri_nbr, tri_constraint, bbox, skipped_contacts: skipped, ..Default::default() };
+    mesh.tri_kept = exterior_flood(&mesh, mp.alpha);
+    Ok(mesh)
+}
+
+/// The mesh's vertices (particle centres, then plate vertices) and constraint edges.
+struct Vertices {
+    vx: Vec<f64>,
+    vy: Vec<f64>,
+    /// Radius per vertex [m] (0 for plate vertices).
+    vr: Vec<f64>,
+    constraints: Vec<[usize; 2]>,
+    plate: PlateVertices,
+    /// x_min, x_max, y_min, y_max of the particles (y from the plates when there are some).
+    bbox: [f64; 4],
+}
+
+fn vertices(p: &Packing, mp: &MeshParams) -> Vertices {
+    let n = p.x.len();
     let mut bbox = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
     for i in 0..n {
         bbox[0] = bbox[0].min(p.x[i] - p.r[i]);
@@ -199,28 +224,34 @@ pub fn build_mesh(p: &Packing, mp: &MeshParams) -> Result<Mesh, String> {
         bbox[2] = bbox[2].min(p.y[i] - p.r[i]);
         bbox[3] = bbox[3].max(p.y[i] + p.r[i]);
     }
-    let mut vx: Vec<f64> = p.x.to_vec();
-    let mut vy: Vec<f64> = p.y.to_vec();
-    let mut vr: Vec<f64> = p.r.to_vec();
-    let mut constraints: Vec<[usize; 2]> = p.pairs.iter().map(|&[i, j]| [i as usize, j as usize]).collect();
-    let mut pv = PlateVertices::default();
+    let mut v = Vertices { vx: p.x.to_vec(), vy: p.y.to_vec(), vr: p.r.to_vec(), constraints: p.pairs.iter().map(|&[i, j]| [i as usize, j as usize]).collect(), plate: PlateVertices::default(), bbox };
     if let Some(pl) = mp.plates {
-        bbox[2] = pl[0];
-        bbox[3] = pl[1];
-        let (v, c) = plate_vertices(p, pl, [bbox[0], bbox[1]]);
-        for k in 0..v.plate.len() {
-            let q = v.particle[k];
-            vx.push(if q == NONE { v.x[k] } else { p.x[q as usize] });
-            vy.push(pl[v.plate[k] as usize]);
-            vr.push(0.0);
+        v.bbox[2] = pl[0];
+        v.bbox[3] = pl[1];
+        let (pv, c) = plate_vertices(p, pl, [bbox[0], bbox[1]]);
+        for k in 0..pv.plate.len() {
+            let q = pv.particle[k];
+            v.vx.push(if q == NONE { pv.x[k] } else { p.x[q as usize] });
+            v.vy.push(pl[pv.plate[k] as usize]);
+            v.vr.push(0.0);
         }
-        constraints.extend(c);
-        pv = v;
+        v.constraints.extend(c);
+        v.plate = pv;
     }
-    let nv = vx.len();
-    let pts: Vec<Point2<f64>> = (0..nv).map(|v| Point2::new(vx[v], vy[v])).collect();
+    v
+}
+
+/// A face in spade's order: vertex triple rotated so the smallest id is first, neighbour
+/// faces (spade face index - 1, or NONE) and constraint flags across the rotated edges.
+type RawFace = ([u32; 3], [u32; 3], [bool; 3]);
+
+/// The constrained Delaunay triangulation of the vertices: its inner faces in spade's order
+/// and the particle contacts it could not insert as constraints (sorted, deduplicated).
+fn triangulate(v: &Vertices, n: usize) -> Result<(Vec<RawFace>, Vec<[u32; 2]>), String> {
+    let nv = v.vx.len();
+    let pts: Vec<Point2<f64>> = (0..nv).map(|k| Point2::new(v.vx[k], v.vy[k])).collect();
     let mut conflicts: Vec<[usize; 2]> = Vec::new();
-    let cdt = ConstrainedDelaunayTriangulation::<Point2<f64>>::try_bulk_load_cdt(pts, constraints, |e| conflicts.push(e))
+    let cdt = ConstrainedDelaunayTriangulation::<Point2<f64>>::try_bulk_load_cdt(pts, v.constraints.clone(), |e| conflicts.push(e))
         .map_err(|e| format!("Delaunay triangulation failed: {e:?}"))?;
     if cdt.num_vertices() != nv {
         return Err(format!("{} of {nv} mesh vertices coincide (two particles at one point)", nv - cdt.num_vertices()));
@@ -228,12 +259,9 @@ pub fn build_mesh(p: &Packing, mp: &MeshParams) -> Result<Mesh, String> {
     let mut skipped: Vec<[u32; 2]> = conflicts.iter().filter(|e| e[0] < n && e[1] < n).map(|e| [e[0].min(e[1]) as u32, e[0].max(e[1]) as u32]).collect();
     skipped.sort_unstable();
     skipped.dedup();
-    // faces in spade order: (vertex triple rotated so the smallest id is first, neighbour
-    // faces and constraint flags across the rotated edges); spade returns inner faces
-    // counter-clockwise and vertices()[k] = adjacent_edges()[k].from(), so edge k joins v[k]
-    // and v[k+1]
-    type Raw = ([u32; 3], [u32; 3], [bool; 3]);
-    let raw: Vec<Raw> = cdt
+    // spade returns inner faces counter-clockwise and vertices()[k] =
+    // adjacent_edges()[k].from(), so edge k joins v[k] and v[k+1]
+    let raw: Vec<RawFace> = cdt
         .inner_faces()
         .map(|f| {
             let v = f.vertices();
@@ -249,7 +277,14 @@ pub fn build_mesh(p: &Packing, mp: &MeshParams) -> Result<Mesh, String> {
             (rot(t), rot(nb), [con[s], con[(s + 1) % 3], con[(s + 2) % 3]])
         })
         .collect();
-    drop(cdt);
+    Ok((raw, skipped))
+}
+
+/// Triangles sorted by vertex triple (nothing depends on spade's face order), their
+/// neighbours in that order, and per edge its constraint kind (a contact index, a plate
+/// contact, another constraint, or free).
+#[allow(clippy::type_complexity)]
+fn canonical_triangles(raw: &[RawFace], pairs: &[[u32; 2]], pv: &PlateVertices, n32: u32) -> (Vec<[u32; 3]>, Vec<[u32; 3]>, Vec<[u32; 3]>) {
     let mut order: Vec<([u32; 3], u32)> = raw.iter().enumerate().map(|(i, r)| (r.0, i as u32)).collect();
     order.par_sort_unstable();
     let nt = order.len();
@@ -259,7 +294,6 @@ pub fn build_mesh(p: &Packing, mp: &MeshParams) -> Result<Mesh, String> {
     }
     let tri: Vec<[u32; 3]> = order.iter().map(|o| o.0).collect();
     let tri_nbr: Vec<[u32; 3]> = order.iter().map(|o| raw[o.1 as usize].1.map(|f| if f == NONE { NONE } else { rank[f as usize] })).collect();
-    let n32 = n as u32;
     let tri_constraint: Vec<[u32; 3]> = order
         .par_iter()
         .map(|o| {
@@ -270,7 +304,7 @@ pub fn build_mesh(p: &Packing, mp: &MeshParams) -> Result<Mesh, String> {
                 }
                 let (a, b) = (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]));
                 if b < n32 {
-                    contact_index(p.pairs, a, b).unwrap_or(EDGE_OTHER)
+                    contact_index(pairs, a, b).unwrap_or(EDGE_OTHER)
                 } else if a < n32 && pv.particle[(b - n32) as usize] == a {
                     EDGE_PLATE_CONTACT
                 } else {
@@ -279,10 +313,7 @@ pub fn build_mesh(p: &Packing, mp: &MeshParams) -> Result<Mesh, String> {
             })
         })
         .collect();
-    drop(raw);
-    let mut mesh = Mesh { n_particles: n32, plate_vertices: pv, vx, vy, vr, tri, tri_nbr, tri_constraint, bbox, skipped_contacts: skipped, ..Default::default() };
-    mesh.tri_kept = exterior_flood(&mesh, mp.alpha);
-    Ok(mesh)
+    (tri, tri_nbr, tri_constraint)
 }
 
 /// Index of contact (a, b), a < b, in the sorted pair list.

@@ -47,53 +47,12 @@ pub struct PermeabilityResult {
 /// mu and dp.
 pub fn permeability(net: &Network, axis: FlowAxis, dp: f64, mu: f64, solver: &mut SpdSolver, method: LinearSolver) -> Result<PermeabilityResult, String> {
     let nc = net.n_cells();
-    let (fin, fout) = match axis {
-        FlowAxis::X => (BOUNDARY_LEFT, BOUNDARY_RIGHT),
-        FlowAxis::Y => (BOUNDARY_BOTTOM, BOUNDARY_TOP),
-    };
-    // 0 unknown, 1 inlet, 2 outlet
-    let role: Vec<u8> = net
-        .cell_boundary
-        .iter()
-        .map(|&f| {
-            let (i, o) = (f & fin != 0, f & fout != 0);
-            if i && !o {
-                1
-            } else if o && !i {
-                2
-            } else {
-                0
-            }
-        })
-        .collect();
-    if !role.contains(&1) || !role.contains(&2) {
+    let role = cell_roles(net, axis);
+    if !role.contains(&INLET) || !role.contains(&OUTLET) {
         return Err("no inlet or no outlet cells on the chosen faces".into());
     }
-    // connectivity from the fixed cells (CSR over channels with g > 0)
-    let open: Vec<[u32; 2]> = (0..net.n_channels()).filter(|&k| net.channel_conductance[k] > 0.0).map(|k| net.channel_cells[k]).collect();
-    let (deg, adj, _) = super::pressure::symmetric_csr(nc, &open);
-    let mut reached = vec![false; nc];
-    let mut stack: Vec<u32> = (0..nc as u32).filter(|&c| role[c as usize] != 0).collect();
-    for &c in &stack {
-        reached[c as usize] = true;
-    }
-    while let Some(c) = stack.pop() {
-        for &d in &adj[deg[c as usize] as usize..deg[c as usize + 1] as usize] {
-            if !reached[d as usize] {
-                reached[d as usize] = true;
-                stack.push(d);
-            }
-        }
-    }
-    let mut uid = vec![NONE; nc];
-    let mut nu = 0usize;
-    for c in 0..nc {
-        if role[c] == 0 && reached[c] {
-            uid[c] = nu as u32;
-            nu += 1;
-        }
-    }
-    let fixed = |c: usize| -> f64 { if role[c] == 1 { dp } else { 0.0 } };
+    let (uid, nu) = unknowns(net, &role);
+    let fixed = |c: usize| -> f64 { if role[c] == INLET { dp } else { 0.0 } };
     let mut diag = vec![0.0; nu];
     let mut b = vec![0.0; nu];
     let mut off = Vec::new();
@@ -128,34 +87,11 @@ pub fn permeability(net: &Network, axis: FlowAxis, dp: f64, mu: f64, solver: &mu
     for c in 0..nc {
         if uid[c] != NONE {
             pressure[c] = x[uid[c] as usize];
-        } else if role[c] != 0 {
+        } else if role[c] != UNKNOWN {
             pressure[c] = fixed(c);
         }
     }
-    let (mut qout, mut qin) = (0.0, 0.0);
-    for (k, &[a, c]) in net.channel_cells.iter().enumerate() {
-        let g = net.channel_conductance[k] / mu;
-        if g <= 0.0 {
-            continue;
-        }
-        let (a, c) = (a as usize, c as usize);
-        if pressure[a].is_nan() || pressure[c].is_nan() {
-            continue;
-        }
-        let q = g * (pressure[a] - pressure[c]); // from a to c
-        if role[c] == 2 && role[a] != 2 {
-            qout += q;
-        }
-        if role[a] == 2 && role[c] != 2 {
-            qout -= q;
-        }
-        if role[a] == 1 && role[c] != 1 {
-            qin += q;
-        }
-        if role[c] == 1 && role[a] != 1 {
-            qin -= q;
-        }
-    }
+    let (qout, qin) = boundary_flows(net, &role, &pressure, mu);
     let (lx, ly) = (net.bbox_xmax - net.bbox_xmin, net.bbox_ymax - net.bbox_ymin);
     let (length, width) = match axis {
         FlowAxis::X => (lx, ly),
@@ -174,6 +110,88 @@ pub fn permeability(net: &Network, axis: FlowAxis, dp: f64, mu: f64, solver: &mu
         channels: net.n_channels(),
         unknowns: nu,
     })
+}
+
+/// Cell roles of the permeability problem.
+const UNKNOWN: u8 = 0;
+const INLET: u8 = 1;
+const OUTLET: u8 = 2;
+
+/// Role of each cell: inlet (on the inflow face only), outlet (on the outflow face only), or
+/// unknown.
+fn cell_roles(net: &Network, axis: FlowAxis) -> Vec<u8> {
+    let (fin, fout) = match axis {
+        FlowAxis::X => (BOUNDARY_LEFT, BOUNDARY_RIGHT),
+        FlowAxis::Y => (BOUNDARY_BOTTOM, BOUNDARY_TOP),
+    };
+    net.cell_boundary
+        .iter()
+        .map(|&f| match (f & fin != 0, f & fout != 0) {
+            (true, false) => INLET,
+            (false, true) => OUTLET,
+            _ => UNKNOWN,
+        })
+        .collect()
+}
+
+/// Unknown number of each cell that an open channel path joins to a fixed cell (NONE for the
+/// fixed and the isolated cells), and their count.
+fn unknowns(net: &Network, role: &[u8]) -> (Vec<u32>, usize) {
+    let nc = net.n_cells();
+    let open: Vec<[u32; 2]> = (0..net.n_channels()).filter(|&k| net.channel_conductance[k] > 0.0).map(|k| net.channel_cells[k]).collect();
+    let (deg, adj, _) = super::pressure::symmetric_csr(nc, &open);
+    let mut reached = vec![false; nc];
+    let mut stack: Vec<u32> = (0..nc as u32).filter(|&c| role[c as usize] != UNKNOWN).collect();
+    for &c in &stack {
+        reached[c as usize] = true;
+    }
+    while let Some(c) = stack.pop() {
+        for &d in &adj[deg[c as usize] as usize..deg[c as usize + 1] as usize] {
+            if !reached[d as usize] {
+                reached[d as usize] = true;
+                stack.push(d);
+            }
+        }
+    }
+    let mut uid = vec![NONE; nc];
+    let mut nu = 0usize;
+    for c in 0..nc {
+        if role[c] == UNKNOWN && reached[c] {
+            uid[c] = nu as u32;
+            nu += 1;
+        }
+    }
+    (uid, nu)
+}
+
+/// Volume flows (m^3/s) out through the outlet cells and in through the inlet cells, summed
+/// in channel order.
+fn boundary_flows(net: &Network, role: &[u8], pressure: &[f64], mu: f64) -> (f64, f64) {
+    let (mut qout, mut qin) = (0.0, 0.0);
+    for (k, &[a, c]) in net.channel_cells.iter().enumerate() {
+        let g = net.channel_conductance[k] / mu;
+        if g <= 0.0 {
+            continue;
+        }
+        let (a, c) = (a as usize, c as usize);
+        if pressure[a].is_nan() || pressure[c].is_nan() {
+            continue;
+        }
+        let q = g * (pressure[a] - pressure[c]); // from a to c
+        if role[c] == OUTLET && role[a] != OUTLET {
+            qout += q;
+        }
+        if role[a] == OUTLET && role[c] != OUTLET {
+            qout -= q;
+        }
+        if role[a] == INLET && role[c] != INLET {
+            qin += q;
+        }
+        if role[c] == INLET && role[a] != INLET {
+            qin -= q;
+        }
+    }
+    (qout, qin)
 }
 
 /// Find the residual aperture w0 (m) whose network has permeability `target` (m^2): secant

@@ -508,71 +508,13 @@ fn fill_walls(
     for (i, d) in disks.iter().enumerate() {
         grid.insert(i, d.x, d.y);
     }
-    let wall_gap = |x: f64, y: f64, r: f64| (x - r).min(width - x - r).min(y - r).min(height - y - r);
-    let fits = |disks: &[Disk], grid: &Grid, x: f64, y: f64, r: f64| {
-        if !(x - r >= 0.0 && x + r <= width && y - r >= 0.0 && y + r <= height) {
-            return false;
-        }
-        let mut ok = true;
-        grid.for_each_near(x, y, 1, |j| ok &= !overlapping(x, y, r, &disks[j]));
-        ok
-    };
-    // Best valid position for a disk of radius r touching seed p, if any.
-    let best = |disks: &[Disk], grid: &Grid, p: usize, r: f64| -> Option<(f64, f64)> {
-        let dp = disks[p];
-        let reach = dp.r + r;
-        let mut cands: Vec<(f64, f64)> = Vec::with_capacity(32);
-        // Tangent to a vertical wall at x = xw and to p.
-        for xw in [r, below_wall(width, r)] {
-            let s2 = reach * reach - (dp.x - xw) * (dp.x - xw);
-            if s2 >= 0.0 {
-                let s = s2.sqrt();
-                cands.push((xw, dp.y - s));
-                cands.push((xw, dp.y + s));
-            }
-        }
-        for yw in [r, below_wall(height, r)] {
-            let s2 = reach * reach - (dp.y - yw) * (dp.y - yw);
-            if s2 >= 0.0 {
-                let s = s2.sqrt();
-                cands.push((dp.x - s, yw));
-                cands.push((dp.x + s, yw));
-            }
-        }
-        // Tangent to p and a neighbour q (both sides).
-        grid.for_each_near(dp.x, dp.y, 2, |q| {
-            if q == p {
-                return;
-            }
-            let dq = disks[q];
-            let (dx, dy) = (dq.x - dp.x, dq.y - dp.y);
-            let lim = dp.r + dq.r + 2.0 * r;
-            if dx * dx + dy * dy < lim * lim {
-                let (a, b) = ((dp.x, dp.y, dp.r), (dq.x, dq.y, dq.r));
-                if let Some(c) = tangent_right(a, b, r) {
-                    cands.push(c);
-                }
-                if let Some(c) = tangent_right(b, a, r) {
-                    cands.push(c);
-                }
-            }
-        });
-        let mut out: Option<(f64, f64, f64)> = None;
-        for &(x, y) in &cands {
-            let g = wall_gap(x, y, r);
-            if out.is_none_or(|o| g < o.2) && fits(disks, grid, x, y, r) {
-                out = Some((x, y, g));
-            }
-        }
-        out.map(|o| (o.0, o.1))
-    };
-
+    let bx = WallBox { width, height };
     // Corners first: a disk tangent to both walls.
     for corner in 0..4 {
         for r in [uniform(rng, r_min, r_max), r_min] {
             let x = if corner & 1 == 0 { r } else { below_wall(width, r) };
             let y = if corner & 2 == 0 { r } else { below_wall(height, r) };
-            if fits(disks, &grid, x, y, r) {
+            if bx.fits(disks, &grid, x, y, r) {
                 grid.insert(disks.len(), x, y);
                 disks.push(Disk { x, y, r });
                 break;
@@ -580,7 +522,7 @@ fn fill_walls(
         }
     }
     let mut queue: VecDeque<usize> = (0..disks.len())
-        .filter(|&i| wall_gap(disks[i].x, disks[i].y, 0.0) - disks[i].r < 2.0 * r_max)
+        .filter(|&i| bx.gap(disks[i].x, disks[i].y, 0.0) - disks[i].r < 2.0 * r_max)
         .collect();
     while let Some(p) = queue.pop_front() {
         loop {
@@ -589,7 +531,7 @@ fn fill_walls(
             let mut c = None;
             for s in 0..=FILL_STEPS {
                 let rr = r + (r_min - r) * (s as f64 / FILL_STEPS as f64);
-                if let Some(q) = best(disks, &grid, p, rr) {
+                if let Some(q) = bx.best_touching(disks, &grid, p, rr) {
                     c = Some((q, rr));
                     break;
                 }
@@ -598,12 +540,95 @@ fn fill_walls(
             let id = disks.len();
             grid.insert(id, x, y);
             disks.push(Disk { x, y, r });
-            if wall_gap(x, y, r) < 2.0 * r_max {
+            if bx.gap(x, y, r) < 2.0 * r_max {
                 queue.push_back(id);
             }
         }
     }
     disks.len() - n0
+}
+
+/// The specimen box [0, width] x [0, height] (m) of `fill_walls`.
+struct WallBox {
+    width: f64,
+    height: f64,
+}
+
+impl WallBox {
+    /// Distance from a disk of radius r at (x, y) to the nearest wall (negative: crosses it).
+    fn gap(&self, x: f64, y: f64, r: f64) -> f64 {
+        (x - r).min(self.width - x - r).min(y - r).min(self.height - y - r)
+    }
+
+    /// True if a disk of radius r at (x, y) is inside the box and overlaps no disk.
+    fn fits(&self, disks: &[Disk], grid: &Grid, x: f64, y: f64, r: f64) -> bool {
+        if !(x - r >= 0.0 && x + r <= self.width && y - r >= 0.0 && y + r <= self.height) {
+            return false;
+        }
+        let mut ok = true;
+        grid.for_each_near(x, y, 1, |j| ok &= !overlapping(x, y, r, &disks[j]));
+        ok
+    }
+
+    /// Best valid position for a disk of radius r touching seed p, if any: of the candidates
+    /// tangent to p and a wall or p and a neighbour, the valid one closest to a wall.
+    fn best_touching(&self, disks: &[Disk], grid: &Grid, p: usize, r: f64) -> Option<(f64, f64)> {
+        let mut cands: Vec<(f64, f64)> = Vec::with_capacity(32);
+        self.wall_tangents(disks[p], r, &mut cands);
+        pair_tangents(disks, grid, p, r, &mut cands);
+        let mut out: Option<(f64, f64, f64)> = None;
+        for &(x, y) in &cands {
+            let g = self.gap(x, y, r);
+            if out.is_none_or(|o| g < o.2) && self.fits(disks, grid, x, y, r) {
+                out = Some((x, y, g));
+            }
+        }
+        out.map(|o| (o.0, o.1))
+    }
+
+    /// Centres of a disk of radius r tangent to disk dp and to one of the four walls.
+    fn wall_tangents(&self, dp: Disk, r: f64, cands: &mut Vec<(f64, f64)>) {
+        let reach = dp.r + r;
+        for xw in [r, below_wall(self.width, r)] {
+            let s2 = reach * reach - (dp.x - xw) * (dp.x - xw);
+            if s2 >= 0.0 {
+                let s = s2.sqrt();
+                cands.push((xw, dp.y - s));
+                cands.push((xw, dp.y + s));
+            }
+        }
+        for yw in [r, below_wall(self.height, r)] {
+            let s2 = reach * reach - (dp.y - yw) * (dp.y - yw);
+            if s2 >= 0.0 {
+                let s = s2.sqrt();
+                cands.push((dp.x - s, yw));
+                cands.push((dp.x + s, yw));
+            }
+        }
+    }
+}
+
+/// Centres of a disk of radius r tangent to disk p and a neighbour q (both sides), for every
+/// neighbour close enough, in grid order.
+fn pair_tangents(disks: &[Disk], grid: &Grid, p: usize, r: f64, cands: &mut Vec<(f64, f64)>) {
+    let dp = disks[p];
+    grid.for_each_near(dp.x, dp.y, 2, |q| {
+        if q == p {
+            return;
+        }
+        let dq = disks[q];
+        let (dx, dy) = (dq.x - dp.x, dq.y - dp.y);
+        let lim = dp.r + dq.r + 2.0 * r;
+        if dx * dx + dy * dy < lim * lim {
+            let (a, b) = ((dp.x, dp.y, dp.r), (dq.x, dq.y, dq.r));
+            if let Some(c) = tangent_right(a, b, r) {
+                cands.push(c);
+            }
+            if let Some(c) = tangent_right(b, a, r) {
+                cands.push(c);
+            }
+        }
+    });
 }
 
 #[cfg(test)]

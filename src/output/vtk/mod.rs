@@ -13,6 +13,12 @@ use std::path::Path;
 
 use super::raster::write_atomic;
 
+mod read;
+#[cfg(test)]
+mod tests;
+
+pub use read::{read_pvd, read_vtu_summary};
+
 /// A named data array attached to points or cells: `values.len()` must be
 /// `count * components` (count = number of points or cells), tuple after tuple.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -169,6 +175,12 @@ fn validate(
             "{n} points is more than u32 indices allow"
         )));
     }
+    validate_cells(cells, n)?;
+    validate_arrays(point_data, cell_data, n, cells.count(n))
+}
+
+/// Every point index of every cell is below n, and the polygon offsets are consistent.
+fn validate_cells(cells: &Cells, n: usize) -> io::Result<()> {
     let check_index = |i: u32, cell: usize| {
         if (i as usize) < n {
             Ok(())
@@ -218,7 +230,11 @@ fn validate(
             }
         }
     }
-    let nc = cells.count(n);
+    Ok(())
+}
+
+/// Data arrays: named, names unique, count x components values each.
+fn validate_arrays(point_data: &[PointData], cell_data: &[PointData], n: usize, nc: usize) -> io::Result<()> {
     for (what, arrays, count) in [("point", point_data, n), ("cell", cell_data, nc)] {
         for (i, a) in arrays.iter().enumerate() {
             if a.name.is_empty() {
@@ -408,318 +424,4 @@ fn escape(s: &str) -> String {
         }
     }
     out
-}
-
-fn unescape(s: &str) -> String {
-    s.replace("&lt;", "<")
-        .replace("&gt;", ">")
-        .replace("&quot;", "\"")
-        .replace("&apos;", "'")
-        .replace("&amp;", "&")
-}
-
-/// The XML tags of `text` (contents between `<` and `>`), skipping the `<?xml ?>`
-/// declaration and comments. Enough for the files written here, not a full parser.
-fn tags(text: &str) -> impl Iterator<Item = &str> {
-    text.split('<')
-        .skip(1)
-        .filter_map(|t| t.split_once('>').map(|(tag, _)| tag))
-        .filter(|t| !t.starts_with('?') && !t.starts_with('!'))
-}
-
-/// Value of attribute `key` in the tag contents `tag`.
-fn attr<'a>(tag: &'a str, key: &str) -> Option<&'a str> {
-    let mut rest = tag;
-    while let Some(pos) = rest.find(key) {
-        let before_ok = rest[..pos].ends_with(char::is_whitespace);
-        let after = &rest[pos + key.len()..];
-        if before_ok && let Some(value) = after.strip_prefix("=\"") {
-            return value.split_once('"').map(|(v, _)| v);
-        }
-        rest = after;
-    }
-    None
-}
-
-fn bad_data(msg: String) -> io::Error {
-    io::Error::new(io::ErrorKind::InvalidData, msg)
-}
-
-/// Minimal reader for tests: numbers of points and cells (summed over pieces) and
-/// the names of the point and cell data arrays.
-pub fn read_vtu_summary(path: &Path) -> io::Result<VtuSummary> {
-    let text = fs::read_to_string(path)?;
-    let mut summary = VtuSummary::default();
-    let mut pieces = 0;
-    #[derive(PartialEq)]
-    enum Section {
-        None,
-        Point,
-        Cell,
-    }
-    let mut section = Section::None;
-    for tag in tags(&text) {
-        let name = tag
-            .split(|c: char| c.is_whitespace() || c == '/')
-            .next()
-            .unwrap_or("");
-        let self_closing = tag.trim_end().ends_with('/');
-        let count = |key: &str| -> io::Result<usize> {
-            let v = attr(tag, key).ok_or_else(|| bad_data(format!("<Piece> without {key}")))?;
-            v.parse()
-                .map_err(|_| bad_data(format!("{key}=\"{v}\" is not a count")))
-        };
-        match name {
-            "Piece" => {
-                pieces += 1;
-                summary.num_points += count("NumberOfPoints")?;
-                summary.num_cells += count("NumberOfCells")?;
-            }
-            "PointData" if !self_closing => section = Section::Point,
-            "CellData" if !self_closing => section = Section::Cell,
-            "" if tag == "/PointData" || tag == "/CellData" => section = Section::None,
-            "DataArray" => {
-                let array = attr(tag, "Name").map(unescape).unwrap_or_default();
-                match section {
-                    Section::Point => summary.point_arrays.push(array),
-                    Section::Cell => summary.cell_arrays.push(array),
-                    Section::None => {}
-                }
-            }
-            _ => {}
-        }
-    }
-    if pieces == 0 {
-        return Err(bad_data(format!("{}: no <Piece> found", path.display())));
-    }
-    Ok(summary)
-}
-
-/// Minimal reader for tests: the entries of a `.pvd` collection.
-pub fn read_pvd(path: &Path) -> io::Result<Vec<PvdEntry>> {
-    let text = fs::read_to_string(path)?;
-    let mut entries = Vec::new();
-    for tag in tags(&text).filter(|t| t.starts_with("DataSet")) {
-        let get =
-            |key: &str| attr(tag, key).ok_or_else(|| bad_data(format!("<DataSet> without {key}")));
-        let time = get("timestep")?;
-        let part = get("part").unwrap_or("0");
-        entries.push(PvdEntry {
-            time: time
-                .parse()
-                .map_err(|_| bad_data(format!("timestep=\"{time}\" is not a number")))?,
-            file: unescape(get("file")?),
-            part: part
-                .parse()
-                .map_err(|_| bad_data(format!("part=\"{part}\" is not a number")))?,
-        });
-    }
-    Ok(entries)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use std::path::PathBuf;
-
-    struct TempDir(PathBuf);
-
-    impl TempDir {
-        fn new(tag: &str) -> TempDir {
-            let d = std::env::temp_dir().join(format!("vtk_test_{tag}_{}", std::process::id()));
-            let _ = fs::remove_dir_all(&d);
-            fs::create_dir_all(&d).unwrap();
-            TempDir(d)
-        }
-    }
-
-    impl Drop for TempDir {
-        fn drop(&mut self) {
-            let _ = fs::remove_dir_all(&self.0);
-        }
-    }
-
-    /// Numbers of the `<Points>` array, in file order.
-    fn point_coords(text: &str) -> Vec<f64> {
-        let start = text.find("<Points>").unwrap();
-        let body = &text[start..];
-        let body = &body[body.find("ascii\">").unwrap() + 7..body.find("</DataArray>").unwrap()];
-        body.split_whitespace()
-            .map(|t| t.parse().unwrap())
-            .collect()
-    }
-
-    #[test]
-    fn points_round_trip() {
-        let dir = TempDir::new("points");
-        let path = dir.0.join("particles_0001.vtu");
-        let x = [0.1, 1.0 / 3.0, -2.5e-300, 7.0];
-        let y = [0.0, 1e-3, f64::MAX, -0.0];
-        let r = [1e-3, 2e-3, 3e-3, 4e-3];
-        let v = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0];
-        let data = [
-            PointData {
-                name: "radius",
-                components: 1,
-                values: &r,
-            },
-            PointData {
-                name: "velocity <m/s>",
-                components: 2,
-                values: &v,
-            },
-        ];
-        write_points_vtu(&path, &x, &y, &data).unwrap();
-        let names: Vec<_> = fs::read_dir(&dir.0)
-            .unwrap()
-            .map(|e| e.unwrap().file_name())
-            .collect();
-        assert_eq!(names, ["particles_0001.vtu"], "no temporary left");
-        let s = read_vtu_summary(&path).unwrap();
-        assert_eq!(s.num_points, 4);
-        assert_eq!(s.num_cells, 4);
-        assert_eq!(s.point_arrays, ["radius", "velocity <m/s>"]);
-        assert!(s.cell_arrays.is_empty());
-        // Coordinates read back bit for bit.
-        let coords = point_coords(&fs::read_to_string(&path).unwrap());
-        assert_eq!(coords.len(), 12);
-        for i in 0..4 {
-            assert_eq!(coords[3 * i].to_bits(), x[i].to_bits());
-            assert_eq!(coords[3 * i + 1].to_bits(), y[i].to_bits());
-            assert_eq!(coords[3 * i + 2], 0.0);
-        }
-        // Empty point set is valid too.
-        write_points_vtu(&path, &[], &[], &[]).unwrap();
-        let s = read_vtu_summary(&path).unwrap();
-        assert_eq!((s.num_points, s.num_cells), (0, 0));
-    }
-
-    #[test]
-    fn lines_and_polygons_round_trip() {
-        let dir = TempDir::new("cells");
-        let x = [0.0, 1.0, 1.0, 0.0, 2.0];
-        let y = [0.0, 0.0, 1.0, 1.0, 0.5];
-        let lines = [[0, 1], [1, 2], [2, 3], [3, 0], [1, 4]];
-        let state = [0.0, 1.0, 0.0, f64::NAN, 2.0];
-        let force = [0.0; 10];
-        let path = dir.0.join("bonds.vtu");
-        let data = [
-            PointData {
-                name: "broken",
-                components: 1,
-                values: &state,
-            },
-            PointData {
-                name: "force",
-                components: 2,
-                values: &force,
-            },
-        ];
-        write_lines_vtu(&path, &x, &y, &lines, &data).unwrap();
-        let s = read_vtu_summary(&path).unwrap();
-        assert_eq!((s.num_points, s.num_cells), (5, 5));
-        assert!(s.point_arrays.is_empty());
-        assert_eq!(s.cell_arrays, ["broken", "force"]);
-        let text = fs::read_to_string(&path).unwrap();
-        assert!(
-            text.contains("\n          3 3 3 3 3\n"),
-            "five VTK_LINE types"
-        );
-        assert!(text.contains("\n          2 4 6 8 10\n"), "offsets");
-
-        let path = dir.0.join("pores.vtu");
-        let offsets = [4, 7];
-        let points = [0, 1, 2, 3, 1, 4, 2];
-        let p = [1e5, 2e5];
-        let data = [PointData {
-            name: "pressure",
-            components: 1,
-            values: &p,
-        }];
-        write_polygons_vtu(&path, &x, &y, &offsets, &points, &data).unwrap();
-        let s = read_vtu_summary(&path).unwrap();
-        assert_eq!((s.num_points, s.num_cells), (5, 2));
-        assert_eq!(s.cell_arrays, ["pressure"]);
-        assert!(
-            fs::read_to_string(&path)
-                .unwrap()
-                .contains("\n          7 7\n")
-        );
-    }
-
-    #[test]
-    fn bad_input_is_rejected_and_nothing_written() {
-        let dir = TempDir::new("bad");
-        let path = dir.0.join("bad.vtu");
-        let x = [0.0, 1.0, 2.0];
-        let y = [0.0, 1.0, 2.0];
-        let two = [1.0, 2.0];
-        let short = [PointData {
-            name: "a",
-            components: 1,
-            values: &two,
-        }];
-        assert!(write_points_vtu(&path, &x, &y[..2], &[]).is_err());
-        assert!(write_points_vtu(&path, &x, &y, &short).is_err());
-        let dup = [
-            PointData {
-                name: "a",
-                components: 1,
-                values: &x,
-            },
-            PointData {
-                name: "a",
-                components: 1,
-                values: &y,
-            },
-        ];
-        assert!(write_points_vtu(&path, &x, &y, &dup).is_err());
-        assert!(write_lines_vtu(&path, &x, &y, &[[0, 3]], &[]).is_err());
-        // Leading-0 (CSR style) offsets, too-small polygon, offsets not covering all points.
-        assert!(write_polygons_vtu(&path, &x, &y, &[0, 3], &[0, 1, 2], &[]).is_err());
-        assert!(write_polygons_vtu(&path, &x, &y, &[2], &[0, 1], &[]).is_err());
-        assert!(write_polygons_vtu(&path, &x, &y, &[3], &[0, 1, 2, 0], &[]).is_err());
-        assert!(write_polygons_vtu(&path, &x, &y, &[3], &[0, 1, 5], &[]).is_err());
-        assert!(!path.exists());
-        assert!(
-            fs::read_dir(&dir.0).unwrap().next().is_none(),
-            "no temporary left"
-        );
-        assert!(read_vtu_summary(&path).is_err());
-    }
-
-    #[test]
-    fn pvd_lists_the_files() {
-        let dir = TempDir::new("pvd");
-        let entries: Vec<PvdEntry> = (0..3)
-            .flat_map(|i| {
-                let t = i as f64 * 1e-5;
-                [
-                    PvdEntry {
-                        time: t,
-                        file: format!("particles_{i:04}.vtu"),
-                        part: 0,
-                    },
-                    PvdEntry {
-                        time: t,
-                        file: format!("bonds_{i:04}.vtu"),
-                        part: 1,
-                    },
-                ]
-            })
-            .collect();
-        let path = dir.0.join("run.pvd");
-        write_pvd(&path, &entries).unwrap();
-        let text = fs::read_to_string(&path).unwrap();
-        for e in &entries {
-            assert!(text.contains(&format!("file=\"{}\"", e.file)));
-        }
-        assert_eq!(read_pvd(&path).unwrap(), entries);
-        let bad = [PvdEntry {
-            time: f64::NAN,
-            file: "x.vtu".into(),
-            part: 0,
-        }];
-        assert!(write_pvd(&dir.0.join("bad.pvd"), &bad).is_err());
-    }
 }

@@ -319,7 +319,7 @@ fn dispatch(cli: Cli) -> Result<i32> {
         }
         Cmd::Check { scene, max_particles } => check(&scene, max_particles),
         Cmd::Replay { dir, from, threads } => {
-            let o = crate::replay::verify::replay(&dir, from, threads)?;
+            let o = crate::run::verify::replay(&dir, from, threads)?;
             match o.mismatch {
                 None => {
                     outln!("replay {}: all {} stored hashes match", dir.display(), o.verified);
@@ -349,7 +349,7 @@ fn dispatch(cli: Cli) -> Result<i32> {
             }
             Ok(if d.is_empty() { 0 } else { 1 })
         }
-        Cmd::Bisect { a, b, exe_b, stages } => match crate::replay::bisect::bisect(&a, &b, exe_b.as_deref(), stages)? {
+        Cmd::Bisect { a, b, exe_b, stages } => match crate::run::bisect::bisect(&a, &b, exe_b.as_deref(), stages)? {
             None => {
                 outln!("no divergence: every common stored hash agrees");
                 Ok(0)
@@ -378,7 +378,7 @@ fn dispatch(cli: Cli) -> Result<i32> {
             Ok(0)
         }
         Cmd::Trace { dir, snapshot, to, stages, dump, dump_stage, threads } => {
-            for l in crate::replay::bisect::trace(&dir, &snapshot, to, stages, dump, dump_stage, threads)? {
+            for l in crate::run::bisect::trace(&dir, &snapshot, to, stages, dump, dump_stage, threads)? {
                 outln!("{l}");
             }
             Ok(0)

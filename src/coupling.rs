@@ -9,15 +9,17 @@
 //! step then sees the particles' new positions and mid-step velocities.
 //!
 //! Remesh criterion (a pure function of the state, see `FluidState::needs_remesh`): checked
-//! every `numerics.remesh_check_interval` (10) steps, the corner particles of one fluid triangle (outside
-//! drained cells) moved apart by more than `numerics.remesh_distance x radius_min` since the
-//! last mesh; or (only when `numerics.remesh_broken_bonds` > 0) another that many bonds broke. Broken bonds need no remesh of their own: before every flow solve the S2S
+//! every `numerics.remesh_check_interval` steps after the network's geometry follows the
+//! particles: a triangle collapsed, a contact of the network opened by more than
+//! `numerics.remesh_distance x radius_min`, or a contact closed that the network does not know;
+//! or (only when `numerics.remesh_broken_bonds` > 0) another that many bonds broke. Broken bonds
+//! need no remesh of their own: before every flow solve the S2S
 //! channels take their contact's current opening from the DEM (`update_apertures`), so a crack
 //! conducts as soon as it opens. (Remeshing on every broken bond, as SPEC.md words it, would
 //! rebuild the mesh at nearly every step during cracking.)
 
 use crate::fluid::mesh::{MeshParams, Packing};
-use crate::fluid::network::{build_network, Network, NetworkParams, PoreModel};
+use crate::fluid::network::{build_network, Network, NetworkParams};
 use crate::fluid::pressure::LinearSolver;
 use crate::fluid::remesh::Contacts;
 use crate::fluid::params::{Boundary, FluidParams, Phases};
@@ -48,7 +50,7 @@ impl Coupling {
         }
         let mut fluid = FluidParams {
             phases: if f.model == FluidModel::Single { Phases::Water } else { Phases::TwoPhase },
-            boundary: if f.boundary == scene::FluidBoundary::Drained { Boundary::Drained } else { Boundary::Sealed },
+            boundary: f.boundary,
             mu_w: f.water_viscosity,
             mu_a: f.air_viscosity,
             solver: match scene.numerics.pressure_solver {
@@ -61,18 +63,12 @@ impl Coupling {
         fluid.flow_interval = scene.numerics.flow_interval;
         fluid.remesh_check_interval = scene.numerics.remesh_check_interval;
         fluid.remesh_every = scene.numerics.remesh_every;
-        fluid.distribution = match f.saturation_distribution {
-            scene::SaturationDistribution::Capillary => crate::fluid::params::Distribution::Capillary,
-            scene::SaturationDistribution::Uniform => crate::fluid::params::Distribution::Uniform,
-        };
+        fluid.distribution = f.saturation_distribution;
         fluid.lubrication = f.lubrication;
         fluid.channel_loss = f.channel_loss;
         fluid.eos.p0 = scene::P0;
         fluid.eos.p_floor = f.cavitation_pressure;
-        fluid.inflow = match f.boundary_fluid {
-            scene::BoundaryFluid::Water => crate::fluid::params::Inflow::Water,
-            scene::BoundaryFluid::Air => crate::fluid::params::Inflow::Air,
-        };
+        fluid.inflow = f.boundary_fluid;
         // A drained specimen also drains along the (frictionless, lubricated) plates: the thin
         // gaps between a plate and the rough specimen face are held at p0 instead of being
         // squeezed shut by the plate. A sealed specimen keeps them sealed; their pressure then
@@ -208,7 +204,7 @@ pub fn network_params(scene: &Scene) -> NetworkParams {
         mesh: MeshParams::from_radii(s.radius_min, 0.5 * (s.radius_min + s.radius_max), None),
         thickness: scene.fluid_depth(),
         residual_aperture: scene.fluid.residual_aperture,
-        pore_model: if scene.fluid.pore_model == scene::PoreModel::Merged { PoreModel::Merged } else { PoreModel::Triangle },
+        pore_model: scene.fluid.pore_model,
     }
 }
 

@@ -21,6 +21,7 @@ pub mod builders;
 pub mod cli;
 pub mod console;
 pub mod coupling;
+pub mod csr;
 pub mod dem;
 pub mod error;
 pub mod files;

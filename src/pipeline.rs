@@ -263,7 +263,7 @@ impl Pipeline {
                 if st == Stage::Collide {
                     h.clear();
                 }
-                h.push((st, crate::replay::hash::state_hash(s)));
+                h.push((st, s.hash()));
             }
         }
         if traced {

@@ -7,8 +7,15 @@
 //! Physics-changing choices (density scaling, pore model, particle sizes) are never part of a
 //! preset; a preset changes how accurately the same model is solved, not the model.
 
-use crate::scene::PressureSolver;
 use serde::{Deserialize, Serialize};
+
+/// Pressure solver.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum PressureSolver {
+    Cholesky,
+    Cg,
+}
 
 /// Name of a preset.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Default)]

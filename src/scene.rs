@@ -5,7 +5,8 @@
 //! scene file. [`Scene::validate`] checks ranges and names the offending key.
 
 use crate::error::{Error, Result};
-pub use crate::presets::Preset;
+pub use crate::fluid::{Boundary, Distribution, Inflow, PoreModel};
+pub use crate::presets::{Preset, PressureSolver};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -289,47 +290,10 @@ pub enum FluidModel {
     TwoPhase,
 }
 
-/// Fluid boundary condition on the specimen outline.
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
-pub enum FluidBoundary {
-    Drained,
-    Sealed,
-}
 
-/// What a drained boundary supplies when fluid flows into the specimen.
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
-pub enum BoundaryFluid {
-    /// Pore water at p0: the specimen's faces are wet (a saturated specimen stays saturated).
-    Water,
-    /// Air at p0: the faces are open to the atmosphere; air invades expanding boundary pores.
-    Air,
-}
 
-/// Initial distribution of the pore water (partial saturation).
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
-pub enum SaturationDistribution {
-    Capillary,
-    Uniform,
-}
 
-/// Pore cell model.
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
-pub enum PoreModel {
-    Merged,
-    Triangle,
-}
 
-/// Pressure solver.
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "kebab-case")]
-pub enum PressureSolver {
-    Cholesky,
-    Cg,
-}
 
 /// `[fluid]`: only read when `model` is not `none`.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -346,7 +310,7 @@ pub struct Fluid {
     /// K_w [Pa]. Default 2.2e9.
     pub water_bulk_modulus: f64,
     /// drained | sealed. Default drained.
-    pub boundary: FluidBoundary,
+    pub boundary: Boundary,
     /// merged | triangle. Default merged.
     pub pore_model: PoreModel,
     /// w0: aperture of an intact contact [m]. Default 1.3e-6.
@@ -358,10 +322,10 @@ pub struct Fluid {
     /// lets water cavitate as soon as it is pulled. Must lie in (p0 - K_w / 2, p0).
     pub cavitation_pressure: f64,
     /// water | air: what a drained boundary supplies when fluid flows in. Default water.
-    pub boundary_fluid: BoundaryFluid,
+    pub boundary_fluid: Inflow,
     /// uniform | capillary: how the initial water of a partial saturation is spread. Uniform
     /// (default): every cell holds alpha_q; capillary: the smallest pores fill first.
-    pub saturation_distribution: SaturationDistribution,
+    pub saturation_distribution: Distribution,
     /// Squeeze-film (lubrication) forces between the particles of every water-filled contact
     /// slit, F = s_w 3 sqrt(2) pi mu_w t (R*/h)^(3/2) v_n (two parallel cylinders of length t;
     /// see `fluid::lubrication`). Default false.
@@ -388,12 +352,12 @@ impl Default for Fluid {
             water_viscosity: 1.0e-3,
             air_viscosity: 1.81e-5,
             water_bulk_modulus: 2.2e9,
-            boundary: FluidBoundary::Drained,
+            boundary: Boundary::Drained,
             pore_model: PoreModel::Merged,
             residual_aperture: 1.3e-6,
             cavitation_pressure: crate::fluid::eos::CAVITATION_PRESSURE,
-            boundary_fluid: BoundaryFluid::Water,
-            saturation_distribution: SaturationDistribution::Uniform,
+            boundary_fluid: Inflow::Water,
+            saturation_distribution: Distribution::Uniform,
             lubrication: false,
             channel_loss: 0.0,
             depth: 0.0,

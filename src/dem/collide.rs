@@ -33,9 +33,7 @@ impl Adjacency {
             self.start[c.i[k] as usize + 1] += 1;
             self.start[c.j[k] as usize + 1] += 1;
         }
-        for p in 0..n {
-            self.start[p + 1] += self.start[p];
-        }
+        crate::csr::accumulate(&mut self.start);
         self.entries.clear();
         self.entries.resize(self.start[n] as usize, 0);
         let mut fill: Vec<u32> = self.start[..n].to_vec();
@@ -117,9 +115,7 @@ pub fn candidate_pairs(p: &Particles, skin: f64, scratch: &mut CollideScratch) -
         scratch.cell_of.push(c);
         scratch.cell_start[c as usize + 1] += 1;
     }
-    for c in 0..nx * ny {
-        scratch.cell_start[c + 1] += scratch.cell_start[c];
-    }
+    crate::csr::accumulate(&mut scratch.cell_start);
     scratch.cell_items.clear();
     scratch.cell_items.resize(n, 0);
     let mut fill = scratch.cell_start[..nx * ny].to_vec();

@@ -112,6 +112,6 @@ pub use network::{build_network, network_from_mesh, update_geometry, Network, Ne
 pub use permeability::{calibrate_w0, permeability, FlowAxis, PermeabilityResult};
 pub use pressure::{LinearSolver, SolveInfo, SpdSolver};
 pub use remesh::{transfer, transfer_weights};
-pub use params::{Boundary, FluidParams, Phases};
+pub use params::{Boundary, Distribution, FluidParams, Inflow, Phases};
 pub use state::FluidState;
 pub use step::{StepInfo, StepScratch};

@@ -32,8 +32,9 @@ pub const CHANNEL_T2T: u32 = 0;
 /// Slit across a particle contact.
 pub const CHANNEL_S2S: u32 = 1;
 
-/// Cell model.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+/// Cell model (`fluid.pore_model`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum PoreModel {
     /// Connected fluid triangles between particles form one cell (cheaper).
     #[default]
@@ -277,7 +278,7 @@ pub struct CellChannels {
 
 impl CellChannels {
     pub fn of(net: &Network) -> CellChannels {
-        let (start, other, channel) = super::pressure::symmetric_csr(net.n_cells(), &net.channel_cells);
+        let (start, other, channel) = crate::csr::symmetric(net.n_cells(), &net.channel_cells);
         CellChannels { start, channel, other }
     }
     /// Channels (channel id, other cell) of cell c.
@@ -717,9 +718,7 @@ fn walls(net: &mut Network, m: &Mesh, sweep_cell: &[u32]) {
         net.wall_sweep_start.push(net.wall_sweep.len() as u32);
         start[o as usize + 1] += 1;
     }
-    for o in 0..nown {
-        start[o + 1] += start[o];
-    }
+    crate::csr::accumulate(&mut start);
     net.wall_owner_start = start;
     let nw = net.wall_owner.len();
     for v in [&mut net.wall_ax, &mut net.wall_ay, &mut net.wall_rx, &mut net.wall_ry] {
@@ -727,7 +726,7 @@ fn walls(net: &mut Network, m: &Mesh, sweep_cell: &[u32]) {
     }
     let nc = net.n_cells();
     let byc = counting_sort((0..nw as u32).map(|w| (net.wall_cell[w as usize], w)).collect(), nc, |e| e.0 as usize);
-    net.cell_wall_start = csr_starts(byc.iter().map(|e| e.0 as usize), nc);
+    net.cell_wall_start = crate::csr::starts(nc, byc.iter().map(|e| e.0 as usize));
     net.cell_wall = byc.iter().map(|e| e.1).collect();
     net.cell_wall_owner = net.cell_wall.iter().map(|&w| net.wall_owner[w as usize]).collect();
 }
@@ -785,21 +784,11 @@ fn edges(net: &mut Network, m: &Mesh) {
 
 /// Stable counting sort of `items` by `key(item)` in 0..nkeys.
 fn counting_sort<T: Copy>(items: Vec<T>, nkeys: usize, key: impl Fn(&T) -> usize) -> Vec<T> {
-    let starts = {
-        let mut s = vec![0usize; nkeys + 1];
-        for it in &items {
-            s[key(it) + 1] += 1;
-        }
-        for k in 0..nkeys {
-            s[k + 1] += s[k];
-        }
-        s
-    };
-    let mut fill = starts;
+    let mut fill = crate::csr::starts(nkeys, items.iter().map(&key));
     let mut out: Vec<Option<T>> = vec![None; items.len()];
     for it in items {
         let k = key(&it);
-        out[fill[k]] = Some(it);
+        out[fill[k] as usize] = Some(it);
         fill[k] += 1;
     }
     out.into_iter().map(|o| o.expect("counting sort fills every slot")).collect()
@@ -817,18 +806,6 @@ fn sort_runs_by<T: Copy, R: PartialEq, K: Ord>(mut items: Vec<T>, run: impl Fn(&
         a = b;
     }
     items
-}
-
-/// CSR row starts (rows + 1) of a list whose row indices ascend.
-fn csr_starts(rows_of_items: impl Iterator<Item = usize>, rows: usize) -> Vec<u32> {
-    let mut s = vec![0u32; rows + 1];
-    for r in rows_of_items {
-        s[r + 1] += 1;
-    }
-    for k in 0..rows {
-        s[k + 1] += s[k];
-    }
-    s
 }
 
 /// Outcome of a geometry update.

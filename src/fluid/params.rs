@@ -4,6 +4,8 @@ use super::eos::Eos;
 use super::mesh::BOUNDARY_OUTLINE;
 use super::pressure::LinearSolver;
 
+use serde::{Deserialize, Serialize};
+
 /// Which phases exist.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Phases {
@@ -14,8 +16,9 @@ pub enum Phases {
     TwoPhase,
 }
 
-/// Outer boundary condition.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+/// Outer boundary condition (`fluid.boundary`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Boundary {
     /// Cells on the open specimen outline are held at p0 (exchange with the outside counted).
     #[default]
@@ -66,8 +69,11 @@ pub struct FluidParams {
     pub lubrication: bool,
 }
 
-/// What flows into a drained cell from outside.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// What flows into a drained cell from outside (`fluid.boundary_fluid`): pore water at p0
+/// (the faces are wet; a saturated specimen stays saturated) or air at p0 (open to the
+/// atmosphere; air invades expanding boundary pores).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Inflow {
     Water,
     Air,
@@ -112,8 +118,10 @@ pub(crate) fn drained_content(e: &Eos, m_w: f64, m_a: f64, v: f64, inflow: Inflo
     }
 }
 
-/// How the initial water of a partially saturated specimen is spread over the cells.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// How the initial water of a partially saturated specimen is spread over the cells
+/// (`fluid.saturation_distribution`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Distribution {
     /// Capillary: water fills the smallest pores first (Laplace: smaller pores hold water at
     /// a larger suction), cells in ascending volume (index breaks ties) until the water volume

@@ -139,7 +139,7 @@ fn cell_roles(net: &Network, axis: FlowAxis) -> Vec<u8> {
 fn unknowns(net: &Network, role: &[u8]) -> (Vec<u32>, usize) {
     let nc = net.n_cells();
     let open: Vec<[u32; 2]> = (0..net.n_channels()).filter(|&k| net.channel_conductance[k] > 0.0).map(|k| net.channel_cells[k]).collect();
-    let (deg, adj, _) = super::pressure::symmetric_csr(nc, &open);
+    let (deg, adj, _) = crate::csr::symmetric(nc, &open);
     let mut reached = vec![false; nc];
     let mut stack: Vec<u32> = (0..nc as u32).filter(|&c| role[c as usize] != UNKNOWN).collect();
     for &c in &stack {

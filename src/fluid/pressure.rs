@@ -469,7 +469,7 @@ impl SpdSolver {
     #[allow(clippy::too_many_arguments)]
     pub fn solve(&mut self, n: usize, off: &[[u32; 2]], diag: &[f64], offv: &[f64], b: &[f64], x: &mut [f64], method: LinearSolver) -> SolveInfo {
         assert!(diag.len() == n && b.len() == n && x.len() == n && offv.len() == off.len());
-        let (start, col, src) = symmetric_csr(n, off);
+        let (start, col, src) = crate::csr::symmetric(n, off);
         let vals: Vec<f64> = src.iter().map(|&k| offv[k as usize]).collect();
         self.solve_rows(SpdRows { start: &start, col: &col, vals: &vals, diag, blocks: None }, b, x, method)
     }
@@ -669,31 +669,6 @@ fn chunks3(par: bool, a: &mut [f64], b: &mut [f64], c: &mut [f64], f: impl Fn(us
         a.chunks_mut(CHUNK).zip(b.chunks_mut(CHUNK).zip(c.chunks_mut(CHUNK))).enumerate().map(part).collect()
     };
     parts.iter().fold([0.0; 2], |s, v| [s[0] + v[0], s[1] + v[1]])
-}
-
-/// Rows of the symmetric pattern of `pairs` over n nodes: (row start (n + 1), column, index
-/// of the pair that put the entry there). Row i lists, in pair order, j for every pair {i, j}.
-pub(crate) fn symmetric_csr(n: usize, pairs: &[[u32; 2]]) -> (Vec<u32>, Vec<u32>, Vec<u32>) {
-    let mut start = vec![0u32; n + 1];
-    for &[i, j] in pairs {
-        start[i as usize + 1] += 1;
-        start[j as usize + 1] += 1;
-    }
-    for i in 0..n {
-        start[i + 1] += start[i];
-    }
-    let mut fill = start.clone();
-    let mut col = vec![0u32; start[n] as usize];
-    let mut src = vec![0u32; start[n] as usize];
-    for (k, &[i, j]) in pairs.iter().enumerate() {
-        for (a, c) in [(i, j), (j, i)] {
-            let p = fill[a as usize] as usize;
-            col[p] = c;
-            src[p] = k as u32;
-            fill[a as usize] += 1;
-        }
-    }
-    (start, col, src)
 }
 
 /// Scratch vectors of the CG solve, kept between solves (no allocation per step).

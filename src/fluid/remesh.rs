@@ -154,18 +154,12 @@ pub fn transfer(old: &Network, new: &Network, weights: &[(u32, u32, f64)], field
     let nnew = new.n_cells();
     let mut m = Moved { fields: fields.iter().map(|_| vec![0.0; nnew]).collect(), volume: vec![0.0; nnew], flags: vec![0; nnew], left: vec![0.0; fields.len()] };
     let nold = old.n_cells();
-    let mut start = vec![0usize; nold + 1];
-    for &(oc, _, _) in weights {
-        start[oc as usize + 1] += 1;
-    }
-    for c in 0..nold {
-        start[c + 1] += start[c];
-    }
+    let start = crate::csr::starts(nold, weights.iter().map(|w| w.0 as usize));
     for oc in 0..nold {
         if old.is_reservoir(oc) {
             continue;
         }
-        let l = &weights[start[oc]..start[oc + 1]];
+        let l = &weights[start[oc] as usize..start[oc + 1] as usize];
         let mut wsum = 0.0;
         for e in l {
             wsum += e.2;

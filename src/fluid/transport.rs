@@ -125,10 +125,8 @@ fn flow_graph(net: &Network, g: &[f64], p: &[f64], w: &mut TransportWork) -> boo
     if w.flow.is_empty() {
         return false;
     }
-    for c in 0..nc {
-        w.out_start[c + 1] += w.out_start[c];
-        w.in_start[c + 1] += w.in_start[c];
-    }
+    crate::csr::accumulate(&mut w.out_start);
+    crate::csr::accumulate(&mut w.in_start);
     let nf = w.flow.len();
     w.out_list.resize(nf, 0);
     w.in_list.resize(nf, 0);

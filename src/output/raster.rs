@@ -391,8 +391,8 @@ impl Canvas {
         let ty = y + h as i64 + tick + 2;
         if min.is_finite() && max.is_finite() && max > min {
             let target = ((w as f64 / (6.0 * size)) as usize).clamp(2, 8);
-            let ticks = super::plot::nice_ticks(min, max, target);
-            let labels = super::plot::format_ticks(&ticks.values, ticks.step);
+            let ticks = super::ticks::nice_ticks(min, max, target);
+            let labels = super::ticks::format_ticks(&ticks.values, ticks.step);
             let eps = 1e-9 * (max - min);
             for (v, s) in ticks.values.iter().zip(&labels) {
                 if *v < min - eps || *v > max + eps {
@@ -566,27 +566,7 @@ pub fn format_compact(v: f64) -> String {
     }
 }
 
-/// Removes trailing zeros after a decimal point (and the point itself).
-pub(crate) fn trim_decimal(s: &str) -> String {
-    let s = if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.')
-    } else {
-        s
-    };
-    if s == "-0" {
-        "0".to_string()
-    } else {
-        s.to_string()
-    }
-}
-
-/// Removes trailing zeros of the mantissa of `1.500e3`-style numbers.
-pub(crate) fn trim_exponent(s: &str) -> String {
-    match s.split_once('e') {
-        Some((m, e)) => format!("{}e{e}", trim_decimal(m)),
-        None => trim_decimal(s),
-    }
-}
+use super::ticks::{trim_decimal, trim_exponent};
 
 pub use super::write_atomic;
 

@@ -1,9 +1,8 @@
-//! Deterministic replay: state hashes, snapshot files, manifests, field diffs, replay
-//! verification and bisect.
+//! Deterministic replay formats: snapshot files, manifests and field diffs (the state hash is
+//! `crate::state::hash`). Verification and bisect re-run a job, so they live in `crate::run`.
 
-pub mod bisect;
 pub mod diff;
-pub mod hash;
+/// The state hash lives with the state (`crate::state::hash`); re-exported for the replay tools.
+pub use crate::state::hash;
 pub mod manifest;
 pub mod snapshot;
-pub mod verify;

@@ -16,7 +16,7 @@
 //! panic.
 
 use crate::error::{Error, Result};
-use crate::output::atomic_write;
+use crate::files::atomic_write;
 use crate::state::{ArchivedState, State, LAYOUT_VERSION};
 use rkyv::util::AlignedVec;
 use std::path::Path;

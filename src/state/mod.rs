@@ -11,6 +11,7 @@
 //! - the record of broken bonds is appended in step order, then interaction order.
 
 pub mod clumps;
+pub mod hash;
 pub mod interactions;
 pub mod particles;
 pub mod plates;

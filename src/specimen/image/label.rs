@@ -218,7 +218,7 @@ impl LabelImage {
                 PixelPhase::Aggregate => levels.aggregate,
             })
             .collect();
-        crate::output::write_atomic(path, |out| {
+        crate::files::write_atomic(path, |out| {
             let mut encoder = png::Encoder::new(out, w, h);
             encoder.set_color(png::ColorType::Grayscale);
             encoder.set_depth(png::BitDepth::Eight);

@@ -7,11 +7,11 @@
 //! 3. The first differing trace line names the step (and stage); both runs dump their state
 //!    there and the states are compared field by field.
 
-use super::diff;
-use super::manifest::Manifest;
-use super::snapshot;
+use crate::replay::diff;
+use crate::replay::manifest::Manifest;
+use crate::replay::snapshot;
 use crate::error::{Error, Result};
-use crate::run::{load_run_scene, recorded_threads, with_threads, Job, RunDir};
+use super::{load_run_scene, recorded_threads, with_threads, Job, RunDir};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

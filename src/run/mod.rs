@@ -10,6 +10,10 @@
 //! canonicalised (-0.0 -> 0.0, NaN is an error) before it is archived; the dynamics never depend
 //! on the sign of a zero, so this does not change the physics.
 
+
+pub mod bisect;
+pub mod verify;
+
 use crate::dem::loading::Stop;
 use crate::error::{Error, Result};
 use crate::output::curve::{self, CurveRow};

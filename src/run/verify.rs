@@ -1,10 +1,10 @@
 //! `mesofrac replay DIR [--from STEP]`: recompute a stored run and verify every stored hash.
 
-use super::diff;
-use super::manifest::Manifest;
-use super::snapshot;
+use crate::replay::diff;
+use crate::replay::manifest::Manifest;
+use crate::replay::snapshot;
 use crate::error::{Error, Result};
-use crate::run::{load_run_scene, recorded_threads, with_threads, Job, RunDir};
+use super::{load_run_scene, recorded_threads, with_threads, Job, RunDir};
 use std::path::{Path, PathBuf};
 
 /// Result of a replay.

@@ -4,7 +4,7 @@
 //! (no 4 MB allocation and page faults each time) and hashes with blake3's rayon mode (the
 //! digest does not depend on the thread count).
 
-use crate::state::State;
+use super::State;
 use rkyv::util::AlignedVec;
 use std::cell::RefCell;
 
@@ -41,4 +41,12 @@ pub fn digest(bytes: &[u8]) -> blake3::Hash {
 /// Hex blake3 of the archived state.
 pub fn state_hash(s: &State) -> String {
     with_state_bytes(s, |b| digest(b).to_hex().to_string())
+}
+
+impl State {
+    /// The state hash (hex blake3 of the archive): what the manifest stores and `diff`,
+    /// `bisect` and `verify` compare.
+    pub fn hash(&self) -> String {
+        state_hash(self)
+    }
 }

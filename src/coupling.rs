@@ -15,7 +15,7 @@
 //! or (only when `numerics.remesh_broken_bonds` > 0) another that many bonds broke. Broken bonds
 //! need no remesh of their own: before every flow solve the S2S
 //! channels take their contact's current opening from the DEM (`update_apertures`), so a crack
-//! conducts as soon as it opens. (Remeshing on every broken bond, as SPEC.md words it, would
+//! conducts as soon as it opens. (Remeshing on every broken bond, as docs/model.md words it, would
 //! rebuild the mesh at nearly every step during cracking.)
 
 use crate::fluid::mesh::{MeshParams, Packing};

@@ -1,4 +1,4 @@
-//! Errors and the exit codes they map to (SPEC.md section 6):
+//! Errors and the exit codes they map to (docs/model.md section 6):
 //! 0 success, 1 a difference or a failed check, 2 bad input.
 
 use std::fmt;

@@ -17,7 +17,8 @@ use crate::dem::collide::{self, Adjacency, CollideScratch};
 use crate::dem::contacts::{self, PairForce};
 use crate::dem::gather::{self, ParticleForces, PlateForces};
 use crate::dem::law::ContactLaw;
-use crate::dem::loading::{self, LoadingParams, Observation, Stop};
+use crate::dem::loading::{self, LoadingParams};
+use crate::dem::monitor::{self, Observation, Stop};
 use crate::dem::bodies::{self, Body};
 use crate::dem::{clumps, integrate};
 use crate::coupling::Coupling;
@@ -385,9 +386,9 @@ impl Pipeline {
                     let x = &mut s.particles.x[0];
                     *x = f64::from_bits(x.to_bits() ^ 1);
                 }
-                let mut o = loading::observe(s, sc.plate_forces, sc.kinetic);
+                let mut o = monitor::observe(s, sc.plate_forces, sc.kinetic);
                 o.strain = sc.strain;
-                let stop = loading::monitor(s, &self.params.loading, &o, self.params.energy_floor);
+                let stop = monitor::monitor(s, &self.params.loading, &o, self.params.energy_floor);
                 self.last = o;
                 return stop;
             }

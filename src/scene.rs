@@ -1,6 +1,6 @@
 //! Scene files (TOML): every key, its unit and its default, declared once.
 //!
-//! The schema is SPEC.md section 6; key names are part of the interface (users' scenes and the
+//! The schema is docs/model.md section 6; key names are part of the interface (users' scenes and the
 //! stored replays depend on them). Unknown keys are an error. Relative paths are relative to the
 //! scene file. [`Scene::validate`] checks ranges and names the offending key.
 
@@ -10,7 +10,7 @@ pub use crate::presets::{Preset, PressureSolver};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// Reference (atmospheric) pore pressure p0 [Pa] (SPEC.md section 5).
+/// Reference (atmospheric) pore pressure p0 [Pa] (docs/model.md section 5).
 pub const P0: f64 = 1.0e5;
 
 /// Physical ranges of lengths, checked before any work (a specimen outside them would be

@@ -1,4 +1,4 @@
-//! Rigid and breakable aggregates (SPEC.md section 4, issue 4).
+//! Rigid and breakable aggregates (docs/model.md section 4, issue 4).
 
 mod common;
 use common::*;

@@ -1,4 +1,4 @@
-//! DEM validations of SPEC.md section 8 against analytic values.
+//! DEM validations of docs/model.md section 8 against analytic values.
 
 use mesofrac::builders::{chain, disks, free_pipeline, free_state, hex_lattice, mortar_scene};
 use mesofrac::dem::contacts;

@@ -3,7 +3,7 @@
 mod common;
 use common::*;
 use mesofrac::builders::small_scene_text;
-use mesofrac::dem::loading::Stop;
+use mesofrac::dem::monitor::Stop;
 use mesofrac::scene::Scene;
 
 /// The small dry specimen (seed 3, 100 1/s, default micro-parameters) peaks and softens until

@@ -1,4 +1,4 @@
-//! Specimen generator (SPEC.md section 3): seeded, on target, no overlaps, every bond class.
+//! Specimen generator (docs/model.md section 3): seeded, on target, no overlaps, every bond class.
 
 use mesofrac::dem::collide::{candidate_pairs, CollideScratch};
 use mesofrac::scene::Scene;

@@ -6,7 +6,8 @@ use mesofrac::builders::{disks, free_pipeline, free_state, mortar_scene};
 use mesofrac::dem::collide::Adjacency;
 use mesofrac::dem::gather::{particle_force, ForceInputs};
 use mesofrac::dem::law::ContactLaw;
-use mesofrac::dem::loading::{monitor, observe, LoadingParams, Observation, Stop};
+use mesofrac::dem::loading::LoadingParams;
+use mesofrac::dem::monitor::{monitor, observe, Observation, Stop};
 use mesofrac::dem::gather::PlateForces;
 use mesofrac::dem::timestep::critical_step;
 use mesofrac::scene::Scene;
@@ -117,7 +118,7 @@ fn plate_contact_force_is_two_e_r_times_overlap() {
     }
     // and the plates' stiffness reaches the time step: a particle on a plate has K = 2 E r
     let state = plate_particle_state(&scene, r);
-    let dt = mesofrac::specimen::stable_step(&state, &law);
+    let dt = mesofrac::dem::timestep::stable_step(&state, &law);
     let want = (state.particles.mass[0] / (2.0 * e_mortar * r)).sqrt();
     assert!((dt - want).abs() <= 1e-12 * want, "dt {dt} vs sqrt(m / 2 E r) = {want}");
 }

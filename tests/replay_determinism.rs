@@ -1,4 +1,4 @@
-//! Determinism promises (DETERMINISM.md, issue 3): thread-count invariance, repeatability,
+//! Determinism promises (ARCHITECTURE.md (determinism), issue 3): thread-count invariance, repeatability,
 //! cadence independence, resume after a real kill, restore-then-step, diff, bisect, and refusal
 //! of damaged snapshots.
 

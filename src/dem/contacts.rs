@@ -1,4 +1,4 @@
-//! The bond and contact force kernel (Nitka-Tejchman cohesive-frictional law, SPEC.md section 2).
+//! The bond and contact force kernel (Nitka-Tejchman cohesive-frictional law, docs/model.md section 2).
 //!
 //! Per interaction, with n the unit normal from i to j and t = (-n_y, n_x):
 //! - U = d_ref - d, F_n = K_n U (positive in compression);

@@ -4,7 +4,7 @@
 //!
 //! Plates are frictionless rigid lines; a particle overlapping one gets F = K_wall * overlap
 //! along the plate normal, compression only, with K_wall = 2 E_phase r (the pair stiffness of
-//! SPEC.md with the plate as an infinite radius of the particle's material).
+//! docs/model.md with the plate as an infinite radius of the particle's material).
 //!
 //! Determinism: per particle, a serial sum in CSR order; the caller (`super::integrate`, which
 //! fuses the gather into its pass over the particles) sums plate totals per fixed chunk.
@@ -70,7 +70,7 @@ pub fn particle_force(q: usize, y: f64, r: f64, phase: u32, inp: &ForceInputs<'_
     }
     let mut pf = PlateForces::default();
     if let Some((top, bottom)) = inp.plates {
-        let kw = 2.0 * inp.plate_young[(phase & 1) as usize] * r;
+        let kw = super::law::plate_stiffness(inp.plate_young[(phase & 1) as usize], r);
         let o_top = y + r - top;
         if o_top > 0.0 {
             sy -= kw * o_top;

@@ -2,8 +2,8 @@
 //!
 //! Damping per component (YADE NewtonIntegrator): F_w <- F_w (1 - alpha_d sign(F_w v_w)), i.e.
 //! F_w - alpha_d |F_w| sign(v_w) (Cundall), with v_w = v(t - dt/2) + dt/2 F_w / m the mid-step
-//! estimate. (SPEC.md writes `- alpha_d sign(F_w v_w) |F_w|`, which amplifies negative forces;
-//! MODEL_NOTES.md and YADE have the form used here.) Then v(t + dt/2) = v(t - dt/2) + dt F/m
+//! estimate. (An earlier wording of the model, `- alpha_d sign(F_w v_w) |F_w|`, amplifies
+//! negative forces; docs/model.md section 2 and YADE have the form used here.) Then v(t + dt/2) = v(t - dt/2) + dt F/m
 //! and x(t + dt) = x(t) + dt v(t + dt/2). Prescribed components (`fixity`) keep their velocity.
 //! The pass first gathers each particle's force (`super::gather`), fused here to save a pass
 //! over memory. Clump members are skipped (`super::clumps` moves them, after this pass).

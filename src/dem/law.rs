@@ -1,4 +1,4 @@
-//! Micro-parameters of the cohesive-frictional contact law per bond class (SPEC.md section 2).
+//! Micro-parameters of the cohesive-frictional contact law per bond class (docs/model.md section 2).
 //!
 //! K_n = E_class * 2 r_i r_j / (r_i + r_j), K_s = nu_c K_n, tension limit T_class R^2 and shear
 //! cohesion C_class R^2 with R = min(r_i, r_j). The class of a pair (mortar, ITZ, aggregate) is the
@@ -62,4 +62,13 @@ impl ContactLaw {
         let r = ri.min(rj);
         (kn, self.stiffness_ratio * kn, c.tensile * r * r, c.cohesion * r * r)
     }
+}
+
+/// Plate contact stiffness K_wall = 2 E r [N/m] of a particle of radius r [m] whose phase has
+/// Young's modulus E [Pa] (the pair stiffness of the particle against its mirror image); the
+/// plate force is K_wall times the overlap, compression only (`gather`), and the time step
+/// counts it (`timestep::stable_step`).
+#[inline]
+pub fn plate_stiffness(young: f64, r: f64) -> f64 {
+    2.0 * young * r
 }

@@ -3,7 +3,7 @@
 //! clumps (`clumps`), damping and leapfrog (`integrate`), plate motion and the stress monitor
 //! (`loading`), and the stable time step (`timestep`).
 //!
-//! Determinism (DETERMINISM.md): every parallel loop writes per-item results into its own slot;
+//! Determinism (ARCHITECTURE.md, determinism): every parallel loop writes per-item results into its own slot;
 //! floating-point reductions are done in fixed chunks of `CHUNK` items, combined serially in
 //! chunk order, so results never depend on the number of threads.
 
@@ -15,6 +15,7 @@ pub mod gather;
 pub mod integrate;
 pub mod law;
 pub mod loading;
+pub mod monitor;
 pub mod timestep;
 
 /// Fixed chunk size for parallel loops and reductions (a constant, never the thread count).

@@ -1,4 +1,4 @@
-//! Pore fluid of mesofrac (SPEC.md section 5; issues 5, 6 and 10). Self-contained: it takes
+//! Pore fluid of mesofrac (docs/model.md section 5; issues 5, 6 and 10). Self-contained: it takes
 //! plain slices from the DEM and depends on faer, spade, rayon and rkyv.
 //!
 //! # Stages (one file each)

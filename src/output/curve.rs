@@ -1,4 +1,4 @@
-//! curve.csv: one row every `output.every` steps (SPEC.md section 7).
+//! curve.csv: one row every `output.every` steps (docs/model.md section 7).
 
 use crate::error::{Error, Result};
 

@@ -1,4 +1,4 @@
-//! summary.json (SPEC.md section 7).
+//! summary.json (docs/model.md section 7).
 
 use serde::Serialize;
 use std::collections::BTreeMap;

@@ -14,7 +14,7 @@
 pub mod bisect;
 pub mod verify;
 
-use crate::dem::loading::Stop;
+use crate::dem::monitor::Stop;
 use crate::error::{Error, Result};
 use crate::output::curve::{self, CurveRow};
 use crate::output::summary::Summary;

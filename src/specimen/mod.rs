@@ -1,4 +1,4 @@
-//! Specimens: the seeded generator (macropores, aggregates, a dense disk packing, labels; SPEC.md
+//! Specimens: the seeded generator (macropores, aggregates, a dense disk packing, labels; docs/model.md
 //! section 3), CSV import, and the assembly of the initial state (bonds, clumps, plates, dt).
 //!
 //! Determinism: every random draw comes from `rand_pcg::Pcg64` streams derived from the scene
@@ -170,7 +170,7 @@ pub fn label_image(sp: &Specimen, pixel_size: f64) -> Result<image::LabelImage> 
     }))
 }
 
-/// The seeded generator of SPEC.md section 3.
+/// The seeded generator of docs/model.md section 3.
 pub fn generate(scene: &Scene) -> Result<Specimen> {
     let s = &scene.specimen;
     let (w, h) = (s.width, s.height);
@@ -387,31 +387,8 @@ pub fn initial_state(scene: &Scene, sp: &Specimen) -> Result<State> {
     state.counters.dt = if scene.numerics.dt > 0.0 {
         scene.numerics.dt
     } else {
-        scene.numerics.dt_safety * stable_step(&state, &law)
+        scene.numerics.dt_safety * timestep::stable_step(&state, &law)
     };
     Ok(state)
 }
 
-/// sqrt(m/K) minimised over particles, with plate stiffness for particles on a plate [s].
-pub fn stable_step(state: &State, law: &ContactLaw) -> f64 {
-    stable_step_with(state, law, &[])
-}
-
-/// Like [`stable_step`] with extra per-particle stiffness [N/m] (the pore fluid's).
-pub fn stable_step_with(state: &State, law: &ContactLaw, extra_k: &[f64]) -> f64 {
-    let p = &state.particles;
-    let pl = &state.plates;
-    let tol = 1e-9 * pl.height0().abs().max(1e-3);
-    let extra = |q: usize| {
-        let (y, r) = (p.y[q], p.radius[q]);
-        let on = pl.active != 0 && (y + r >= pl.top_y - tol || y - r <= pl.bottom_y + tol);
-        let plate = if on { 2.0 * law.plate_young[(p.phase[q] & 1) as usize] * r } else { 0.0 };
-        plate + extra_k.get(q).copied().unwrap_or(0.0)
-    };
-    timestep::critical_step(p, &state.interactions, extra).unwrap_or_else(|| {
-        // nothing touches: a particle against one neighbour of its own size
-        (0..p.len())
-            .map(|q| (p.mass[q] / (law.classes[0].young * p.radius[q])).sqrt())
-            .fold(f64::MAX, f64::min)
-    })
-}

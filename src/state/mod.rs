@@ -4,7 +4,7 @@
 //! whole (rkyv) and a state hash is the blake3 of those bytes. The pipeline (`crate::pipeline`)
 //! holds only scratch memory that it can rebuild at any time from the state.
 //!
-//! Invariants (DETERMINISM.md):
+//! Invariants (ARCHITECTURE.md, determinism):
 //! - only `u32`, `u64` and `f64` in serialized state;
 //! - particles are stored in a canonical order fixed at creation (spatially sorted);
 //! - interactions are sorted by `(i, j)` with `i < j`, always;

@@ -6,7 +6,7 @@
 //! Run: `cargo bench --bench dem` (add `-- --quick` for a fast pass). Numbers go in the notes,
 //! never in asserts.
 
-use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion, Throughput};
+use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use mesofrac::dem::collide::{self, CollideScratch};
 use mesofrac::dem::law::ContactLaw;
 use mesofrac::dem::{bodies, contacts};
@@ -41,9 +41,7 @@ fn bench_step(c: &mut Criterion) {
         let mut job = pool.install(|| loaded_job(&scene, 200));
         let n = job.state.particles.len() as u64;
         g.throughput(Throughput::Elements(n));
-        g.bench_function(BenchmarkId::new("threads", threads), |b| {
-            b.iter(|| pool.install(|| job.pipeline.step(&mut job.state)))
-        });
+        g.bench_function(BenchmarkId::new("threads", threads), |b| b.iter(|| pool.install(|| job.pipeline.step(&mut job.state))));
     }
     g.finish();
 }
@@ -63,9 +61,7 @@ fn bench_wet_step(c: &mut Criterion) {
             let pool = pool(threads);
             let mut job = pool.install(|| loaded_job(&scene, 200));
             g.throughput(Throughput::Elements(job.state.particles.len() as u64));
-            g.bench_function(BenchmarkId::new(format!("{solver}_threads"), threads), |b| {
-                b.iter(|| pool.install(|| job.pipeline.step(&mut job.state)))
-            });
+            g.bench_function(BenchmarkId::new(format!("{solver}_threads"), threads), |b| b.iter(|| pool.install(|| job.pipeline.step(&mut job.state))));
         }
     }
     g.finish();
@@ -96,13 +92,9 @@ fn bench_stages(c: &mut Criterion) {
         bodies::pack(&job.state.particles, &mut body);
         let (mut out, mut normal) = (Vec::new(), Vec::new());
         let mut inter = job.state.interactions.clone();
-        b.iter(|| {
-            one.install(|| black_box(contacts::compute(&body, &mut inter, law.tan_friction, 0.0, &mut out, &mut normal).len()))
-        })
+        b.iter(|| one.install(|| black_box(contacts::compute(&body, &mut inter, law.tan_friction, 0.0, &mut out, &mut normal).len())))
     });
-    g.bench_function("snapshot_archive_and_hash", |b| {
-        b.iter(|| black_box(hash::state_hash(&job.state)))
-    });
+    g.bench_function("snapshot_archive_and_hash", |b| b.iter(|| black_box(hash::state_hash(&job.state))));
     g.finish();
 }
 
@@ -117,9 +109,7 @@ fn bench_scaling(c: &mut Criterion) {
         let mut job = one.install(|| loaded_job(&scene, 50));
         let n = job.state.particles.len() as u64;
         g.throughput(Throughput::Elements(n));
-        g.bench_function(BenchmarkId::new("particles", n), |b| {
-            b.iter(|| one.install(|| job.pipeline.step(&mut job.state)))
-        });
+        g.bench_function(BenchmarkId::new("particles", n), |b| b.iter(|| one.install(|| job.pipeline.step(&mut job.state))));
     }
     g.finish();
 }

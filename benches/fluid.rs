@@ -8,7 +8,7 @@
 //! Run: `cargo bench --bench fluid` (`-- --quick` for a fast pass, or a filter such as
 //! `-- merged/cg`). Numbers go in the notes and docs/performance.md, never in asserts.
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use mesofrac::pipeline::Stage;
 use mesofrac::run::Job;
 use mesofrac::scene::Scene;

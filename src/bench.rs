@@ -9,10 +9,10 @@
 //! the step without output. With one thread the process CPU time is reported too: on a shared
 //! machine a wall time longer than the CPU time means the process waited for a core.
 
-use crate::profile::{process_cpu_seconds, Machine};
 use crate::builders;
 use crate::error::{Error, Result};
-use crate::run::{with_threads, Job};
+use crate::profile::{Machine, process_cpu_seconds};
+use crate::run::{Job, with_threads};
 use crate::scene::Scene;
 use std::time::Instant;
 
@@ -96,10 +96,8 @@ pub fn bench_scene(o: &BenchOptions, wet: bool) -> Result<SceneResult> {
             stages.push((st.name().to_string(), t - t0));
         }
         let step_seconds: f64 = stages.iter().map(|s| s.1).sum();
-        let stages = stages
-            .into_iter()
-            .map(|(stage, s)| StageRate { stage, seconds: s, mps: work / s.max(1e-12) * 1e-6, share: s / step_seconds.max(1e-12) })
-            .collect();
+        let stages =
+            stages.into_iter().map(|(stage, s)| StageRate { stage, seconds: s, mps: work / s.max(1e-12) * 1e-6, share: s / step_seconds.max(1e-12) }).collect();
         Ok(SceneResult {
             kind: if wet { "wet" } else { "dry" }.into(),
             particles: n,

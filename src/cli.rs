@@ -1,11 +1,11 @@
 //! The command line (clap). Exit codes: 0 success, 1 a difference or failed check, 2 bad input.
 
 use crate::error::{Error, Result};
-use crate::{outln, outp, warnln};
 use crate::pipeline::Pipeline;
 use crate::run::{self, RunOptions};
 use crate::scene::Scene;
 use crate::specimen;
+use crate::{outln, outp, warnln};
 use clap::{Parser, Subcommand};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -368,7 +368,12 @@ fn dispatch(cli: Cli) -> Result<i32> {
             let r = crate::permeability::run(&scene, out.as_deref(), dp, calibrate, force)?;
             outln!(
                 "kappa = {:.4e} m^2 ({} cells, {} channels, {} model, w0 = {:.4e} m, dp = {} Pa)",
-                r.kappa_m2, r.cells, r.channels, r.pore_model, r.residual_aperture, r.pressure_drop_pa
+                r.kappa_m2,
+                r.cells,
+                r.channels,
+                r.pore_model,
+                r.residual_aperture,
+                r.pressure_drop_pa
             );
             Ok(0)
         }
@@ -479,13 +484,7 @@ fn print_sweep_report(r: &crate::sweep::collect::Report, dir: &std::path::Path) 
         (0, 0) => String::new(),
         _ => format!(" ({ns} without a strength, {nm} without a modulus: see results.md)"),
     };
-    outln!(
-        "\n{} cases: {finished} finished{without}, {} missing, {} failed; results in {}",
-        r.plan.cases.len(),
-        miss.len(),
-        fail.len(),
-        dir.display()
-    );
+    outln!("\n{} cases: {finished} finished{without}, {} missing, {} failed; results in {}", r.plan.cases.len(), miss.len(), fail.len(), dir.display());
     for k in miss.iter().chain(&fail) {
         warnln!("sweep: case {k} ({}) is not finished", r.plan.cases[*k].id);
     }
@@ -504,13 +503,15 @@ fn report_run(s: &crate::output::summary::Summary, out: &std::path::Path, quiet:
         _ => "no strength (no step at dynamic balance)".to_string(),
     };
     let modulus = s.modulus_gpa.map_or("modulus not measured".to_string(), |m| format!("modulus {m:.2} GPa"));
-    outln!(
-        "{}: {strength}, {modulus}; {} steps of {:.3e} s; {}; {:.1} s wall",
-        s.name, s.steps, s.dt, s.stop_reason, s.wall_seconds
-    );
+    outln!("{}: {strength}, {modulus}; {} steps of {:.3e} s; {}; {:.1} s wall", s.name, s.steps, s.dt, s.stop_reason, s.wall_seconds);
     outln!(
         "broken bonds: ITZ {} / {}, mortar {} / {}, aggregate {} / {}",
-        s.broken_itz, s.bonds_itz, s.broken_mortar, s.bonds_mortar, s.broken_aggregate, s.bonds_aggregate
+        s.broken_itz,
+        s.bonds_itz,
+        s.broken_mortar,
+        s.bonds_mortar,
+        s.broken_aggregate,
+        s.bonds_aggregate
     );
     outln!("results in {}", out.display());
     Ok(())
@@ -524,10 +525,7 @@ fn check(path: &std::path::Path, max_particles: u64) -> Result<i32> {
     let state = &job.state;
     let stages = Pipeline::stages_for(&scene, state);
     outln!("scene {} is valid: {}", path.display(), scene.name);
-    outln!(
-        "stages: {}",
-        stages.iter().map(|s| s.name()).collect::<Vec<_>>().join(" -> ")
-    );
+    outln!("stages: {}", stages.iter().map(|s| s.name()).collect::<Vec<_>>().join(" -> "));
     let rep = sp.report();
     let c = &state.counters;
     let h = state.plates.height0();
@@ -550,10 +548,7 @@ fn check(path: &std::path::Path, max_particles: u64) -> Result<i32> {
         state.interactions.intact_bonds(),
         state.interactions.len() - state.interactions.intact_bonds()
     );
-    outln!(
-        "dt = {:.3e} s; at most {} steps to max_strain {}; thickness {:.3e} m",
-        c.dt, steps_max, scene.loading.max_strain, state.thickness
-    );
+    outln!("dt = {:.3e} s; at most {} steps to max_strain {}; thickness {:.3e} m", c.dt, steps_max, scene.loading.max_strain, state.thickness);
     outln!("numerics: {}", scene.numerics.describe());
     for w in scene.warnings() {
         outln!("warning: {w}");

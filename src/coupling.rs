@@ -18,14 +18,14 @@
 //! conducts as soon as it opens. (Remeshing on every broken bond, as docs/model.md words it, would
 //! rebuild the mesh at nearly every step during cracking.)
 
+use crate::fluid::FluidForces;
 use crate::fluid::mesh::{MeshParams, Packing};
-use crate::fluid::network::{build_network, Network, NetworkParams};
+use crate::fluid::network::{Network, NetworkParams, build_network};
+use crate::fluid::params::{Boundary, FluidParams, Phases};
 use crate::fluid::pressure::LinearSolver;
 use crate::fluid::remesh::Contacts;
-use crate::fluid::params::{Boundary, FluidParams, Phases};
 use crate::fluid::state::FluidState;
 use crate::fluid::step::{StepInfo, StepScratch};
-use crate::fluid::FluidForces;
 use crate::scene::{self, FluidModel, Scene};
 use crate::state::{Kind, State};
 
@@ -73,9 +73,7 @@ impl Coupling {
         // gaps between a plate and the rough specimen face are held at p0 instead of being
         // squeezed shut by the plate. A sealed specimen keeps them sealed; their pressure then
         // acts on the plate (see `Coupling::plate_forces`).
-        fluid.drained_faces = crate::fluid::mesh::BOUNDARY_OUTLINE
-            | crate::fluid::mesh::BOUNDARY_PLATE_BOTTOM
-            | crate::fluid::mesh::BOUNDARY_PLATE_TOP;
+        fluid.drained_faces = crate::fluid::mesh::BOUNDARY_OUTLINE | crate::fluid::mesh::BOUNDARY_PLATE_BOTTOM | crate::fluid::mesh::BOUNDARY_PLATE_TOP;
         let s = &scene.specimen;
         let mut network = network_params(scene);
         if fluid.boundary == Boundary::Drained {

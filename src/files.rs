@@ -68,10 +68,7 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
 /// directory, which is synced and then renamed over `path`, so readers never see a
 /// half-written file. The temporary is removed
 /// on error.
-pub fn write_atomic(
-    path: &Path,
-    write: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
-) -> io::Result<()> {
+pub fn write_atomic(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) -> io::Result<()> {
     let tmp = temp_path(path)?;
     let result = (|| {
         let mut w = BufWriter::new(File::create(&tmp)?);
@@ -89,9 +86,7 @@ pub fn write_atomic(
 }
 
 fn temp_path(path: &Path) -> io::Result<PathBuf> {
-    let name = path
-        .file_name()
-        .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "path has no file name"))?;
+    let name = path.file_name().ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "path has no file name"))?;
     let mut tmp = std::ffi::OsString::from(".");
     tmp.push(name);
     tmp.push(format!(".tmp{}", std::process::id()));

@@ -6,7 +6,7 @@
 
 use crate::coupling::network_without_plates;
 use crate::error::{Error, Result};
-use crate::fluid::permeability::{calibrate_w0, permeability, FlowAxis};
+use crate::fluid::permeability::{FlowAxis, calibrate_w0, permeability};
 use crate::fluid::pressure::{LinearSolver, SpdSolver};
 use crate::scene::{PoreModel, Scene};
 use crate::specimen;
@@ -41,15 +41,16 @@ pub fn run(scene_path: &Path, out: Option<&Path>, dp: f64, calibrate: Option<f64
     if !(dp.is_finite() && dp > 0.0) {
         return Err(Error::input(format!("--dp {dp}; allowed: a pressure drop > 0 Pa")));
     }
-    if let Some(k) = calibrate {
-        if !(k.is_finite() && k > 0.0) {
-            return Err(Error::input(format!("--calibrate {k}; allowed: a permeability > 0 m^2")));
-        }
+    if let Some(k) = calibrate
+        && !(k.is_finite() && k > 0.0)
+    {
+        return Err(Error::input(format!("--calibrate {k}; allowed: a permeability > 0 m^2")));
     }
-    if let Some(o) = out {
-        if o.join("permeability.json").exists() && !force {
-            return Err(Error::input(format!("{}: permeability.json exists; pass --force to overwrite", o.display())));
-        }
+    if let Some(o) = out
+        && o.join("permeability.json").exists()
+        && !force
+    {
+        return Err(Error::input(format!("{}: permeability.json exists; pass --force to overwrite", o.display())));
     }
     let sp = specimen::build(&scene)?;
     let mut state = specimen::initial_state(&scene, &sp)?;

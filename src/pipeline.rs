@@ -8,22 +8,22 @@
 //! 1. `collide`   - rebuild the contact list if any particle moved more than half the skin;
 //! 2. `contacts`  - bond/contact forces, bond failure (records broken bonds);
 //! 3. `integrate` - per-particle force sums in a fixed order with the plates (`dem::gather`),
-//!                  then damping and leapfrog for free particles, in one pass;
+//!    then damping and leapfrog for free particles, in one pass;
 //! 4. `clumps`    - rigid clumps from their members' forces (only with rigid aggregates);
 //! 5. `plates`    - move the top plate, book its work;
 //! 6. `monitor`   - step counter, time, stress, peak, stop rules, stability guard.
 
+use crate::coupling::Coupling;
+use crate::dem::bodies::{self, Body};
 use crate::dem::collide::{self, Adjacency, CollideScratch};
 use crate::dem::contacts::{self, PairForce};
 use crate::dem::gather::{self, ParticleForces, PlateForces};
 use crate::dem::law::ContactLaw;
 use crate::dem::loading::{self, LoadingParams};
 use crate::dem::monitor::{self, Observation, Stop};
-use crate::dem::bodies::{self, Body};
 use crate::dem::{clumps, integrate};
-use crate::coupling::Coupling;
-use crate::fluid::step::{StepInfo, StepScratch};
 use crate::fluid::FluidForces;
+use crate::fluid::step::{StepInfo, StepScratch};
 use crate::scene::Scene;
 use crate::spans;
 use crate::state::State;
@@ -313,14 +313,7 @@ impl Pipeline {
                 }
             }
             Stage::Contacts => {
-                let breaks = contacts::compute(
-                    &sc.bodies,
-                    &mut s.interactions,
-                    self.law.tan_friction,
-                    dt,
-                    &mut sc.pair,
-                    &mut sc.normal,
-                );
+                let breaks = contacts::compute(&sc.bodies, &mut s.interactions, self.law.tan_friction, dt, &mut sc.pair, &mut sc.normal);
                 self.last_breaks = breaks.len();
                 for (e, n) in s.counters.evaluations.iter_mut().zip(sc.class_counts) {
                     *e += n;
@@ -368,10 +361,10 @@ impl Pipeline {
                 }
             }
             Stage::FluidRemesh => {
-                if let Some(c) = &self.coupling {
-                    if let Err(m) = c.remesh(s) {
-                        return Some(Stop::Unstable(format!("the pore network could not be rebuilt: {m}")));
-                    }
+                if let Some(c) = &self.coupling
+                    && let Err(m) = c.remesh(s)
+                {
+                    return Some(Stop::Unstable(format!("the pore network could not be rebuilt: {m}")));
                 }
             }
             Stage::FluidFlow => {

@@ -85,13 +85,8 @@ pub const KEYS: [&str; 5] = ["dt_safety", "flow_interval", "pressure_solver", "p
 /// fluid knob's effect was within that specimen's bimodal scatter (its f_c jumps between two
 /// peaks), so nothing faster was shown to stay within 5 % (measured before the pore-fluid
 /// rework; to be re-measured with the new network).
-pub const FAST: PresetValues = PresetValues {
-    dt_safety: 0.9,
-    flow_interval: 2,
-    pressure_solver: PressureSolver::Cg,
-    pressure_tolerance: 1e-10,
-    remesh_distance: 0.1,
-};
+pub const FAST: PresetValues =
+    PresetValues { dt_safety: 0.9, flow_interval: 2, pressure_solver: PressureSolver::Cg, pressure_tolerance: 1e-10, remesh_distance: 0.1 };
 
 /// The default: today's defaults, with which the golden replays were made (so the solver is
 /// CG, the pore-fluid rework's default: the same bits on any CPU). Measured on the
@@ -99,24 +94,14 @@ pub const FAST: PresetValues = PresetValues {
 /// (dt_safety 0.3: 0.6 % below, 1.7 times the steps), so the 1 % bar of this preset is not met
 /// on that front; it is kept so that stored replays and results stay as they are
 /// (docs/accuracy.md says what to pick instead).
-pub const STANDARD: PresetValues = PresetValues {
-    dt_safety: 0.5,
-    flow_interval: 2,
-    pressure_solver: PressureSolver::Cg,
-    pressure_tolerance: 1e-10,
-    remesh_distance: 0.1,
-};
+pub const STANDARD: PresetValues =
+    PresetValues { dt_safety: 0.5, flow_interval: 2, pressure_solver: PressureSolver::Cg, pressure_tolerance: 1e-10, remesh_distance: 0.1 };
 
 /// The fine setting of the accuracy study. The solver is CG (at 1e-12; a solve that misses
 /// it within its iteration limit falls back to Cholesky), as in the other rows: Cholesky, whose
 /// bits depend on the CPU type, stays an explicit choice (`numerics.pressure_solver`).
-pub const REFERENCE: PresetValues = PresetValues {
-    dt_safety: 0.2,
-    flow_interval: 1,
-    pressure_solver: PressureSolver::Cg,
-    pressure_tolerance: 1e-12,
-    remesh_distance: 0.05,
-};
+pub const REFERENCE: PresetValues =
+    PresetValues { dt_safety: 0.2, flow_interval: 1, pressure_solver: PressureSolver::Cg, pressure_tolerance: 1e-12, remesh_distance: 0.05 };
 
 #[cfg(test)]
 mod tests {
@@ -130,7 +115,7 @@ mod tests {
             assert!(REFERENCE.pressure_tolerance <= p.pressure_tolerance);
             assert!(REFERENCE.remesh_distance <= p.remesh_distance);
         }
-        assert!(STANDARD.dt_safety <= FAST.dt_safety && STANDARD.flow_interval <= FAST.flow_interval);
-        assert!(FAST.dt_safety <= 1.0, "a valid numerics.dt_safety");
+        const { assert!(STANDARD.dt_safety <= FAST.dt_safety && STANDARD.flow_interval <= FAST.flow_interval) };
+        const { assert!(FAST.dt_safety <= 1.0, "a valid numerics.dt_safety") };
     }
 }

@@ -23,13 +23,7 @@ pub struct RunLock {
 /// Takes the lock of run directory `dir` (which must exist), or fails naming the holder.
 pub fn acquire(dir: &Path) -> Result<RunLock> {
     let path = dir.join(LOCK_FILE);
-    let mut f = std::fs::OpenOptions::new()
-        .read(true)
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .open(&path)
-        .map_err(|e| Error::io(&path, e))?;
+    let mut f = std::fs::OpenOptions::new().read(true).write(true).create(true).truncate(false).open(&path).map_err(|e| Error::io(&path, e))?;
     #[cfg(unix)]
     {
         use std::os::unix::io::AsRawFd;

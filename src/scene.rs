@@ -228,14 +228,7 @@ pub struct Mortar {
 
 impl Default for Mortar {
     fn default() -> Self {
-        Mortar {
-            young: 11.3e9,
-            stiffness_ratio: 0.13,
-            friction_deg: 18.0,
-            cohesion: 140e6,
-            tensile: 25e6,
-            density: 2600.0,
-        }
+        Mortar { young: 11.3e9, stiffness_ratio: 0.13, friction_deg: 18.0, cohesion: 140e6, tensile: 25e6, density: 2600.0 }
     }
 }
 
@@ -271,13 +264,7 @@ pub struct Loading {
 
 impl Default for Loading {
     fn default() -> Self {
-        Loading {
-            strain_rate: 100.0,
-            max_strain: 0.03,
-            stop_after_peak_ratio: 0.7,
-            max_steps: 0,
-            ramp_time: 0.0,
-        }
+        Loading { strain_rate: 100.0, max_strain: 0.03, stop_after_peak_ratio: 0.7, max_steps: 0, ramp_time: 0.0 }
     }
 }
 
@@ -289,11 +276,6 @@ pub enum FluidModel {
     Single,
     TwoPhase,
 }
-
-
-
-
-
 
 /// `[fluid]`: only read when `model` is not `none`.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -510,14 +492,7 @@ pub struct Output {
 
 impl Default for Output {
     fn default() -> Self {
-        Output {
-            every: 100,
-            hash_every: 100,
-            snapshot_every: 2000,
-            pictures: true,
-            vtk_every: 0,
-            crack_magnification: 5.0,
-        }
+        Output { every: 100, hash_every: 100, snapshot_every: 2000, pictures: true, vtk_every: 0, crack_magnification: 5.0 }
     }
 }
 
@@ -542,8 +517,7 @@ impl Default for Scene {
 impl Scene {
     /// Reads, parses and validates a scene file.
     pub fn load(path: &Path) -> Result<Scene> {
-        let text = crate::files::read_to_string(path)
-            .map_err(|e| Error::input(format!("scene file {}: {e}", path.display())))?;
+        let text = crate::files::read_to_string(path).map_err(|e| Error::input(format!("scene file {}: {e}", path.display())))?;
         let mut scene = Scene::parse(&text, &path.display().to_string())?;
         scene.base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         if scene.base_dir.as_os_str().is_empty() {
@@ -555,8 +529,7 @@ impl Scene {
     /// Parses and validates scene text; `origin` names it in messages. The numerics preset
     /// fills in the preset keys the text does not give.
     pub fn parse(text: &str, origin: &str) -> Result<Scene> {
-        let mut scene: Scene =
-            toml::from_str(text).map_err(|e| Error::input(format!("scene {origin}: {e}")))?;
+        let mut scene: Scene = toml::from_str(text).map_err(|e| Error::input(format!("scene {origin}: {e}")))?;
         let raw: toml::Table = toml::from_str(text).map_err(|e| Error::input(format!("scene {origin}: {e}")))?;
         scene.resolve_preset(&raw);
         scene.validate()?;
@@ -599,20 +572,12 @@ impl Scene {
 
     /// Depth t_f [m] of the fluid domain: `fluid.depth`, or the specimen thickness when 0.
     pub fn fluid_depth(&self) -> f64 {
-        if self.fluid.depth > 0.0 {
-            self.fluid.depth
-        } else {
-            self.thickness()
-        }
+        if self.fluid.depth > 0.0 { self.fluid.depth } else { self.thickness() }
     }
 
     /// Out-of-plane thickness t [m] (default: mean particle diameter).
     pub fn thickness(&self) -> f64 {
-        if self.specimen.thickness > 0.0 {
-            self.specimen.thickness
-        } else {
-            self.specimen.radius_min + self.specimen.radius_max
-        }
+        if self.specimen.thickness > 0.0 { self.specimen.thickness } else { self.specimen.radius_min + self.specimen.radius_max }
     }
 
     /// Top plate speed [m/s].
@@ -648,9 +613,7 @@ impl Scene {
         positive("specimen.macropore_diameter_min", s.macropore_diameter_min)?;
         positive("specimen.macropore_diameter_max", s.macropore_diameter_max)?;
         if s.macropore_diameter_min > s.macropore_diameter_max {
-            return Err(Error::input(
-                "specimen.macropore_diameter_min is larger than specimen.macropore_diameter_max",
-            ));
+            return Err(Error::input("specimen.macropore_diameter_min is larger than specimen.macropore_diameter_max"));
         }
         if s.macroporosity > 0.0 && s.macropore_diameter_max >= s.width.min(s.height) {
             return Err(Error::input(format!(
@@ -663,11 +626,7 @@ impl Scene {
             return Err(Error::input("specimen.from_csv and specimen.from_image are exclusive; give one"));
         }
         range("specimen.image.pixel_size", s.image.pixel_size, MIN_PIXEL, MAX_PIXEL, &format!("a pixel size in [{MIN_PIXEL:e}, {MAX_PIXEL}] m"))?;
-        for (k, v) in [
-            ("specimen.image.aggregate", s.image.aggregate),
-            ("specimen.image.mortar", s.image.mortar),
-            ("specimen.image.pore", s.image.pore),
-        ] {
+        for (k, v) in [("specimen.image.aggregate", s.image.aggregate), ("specimen.image.mortar", s.image.mortar), ("specimen.image.pore", s.image.pore)] {
             if v > 255 {
                 return Err(Error::input(format!("{k} = {v}; allowed: a grey level in 0..=255")));
             }
@@ -700,11 +659,9 @@ impl Scene {
         let factor_range = format!("a factor in (0, {MAX_AGGREGATE_FACTOR}]");
         positive("aggregate.strength_factor", a.strength_factor)?;
         range("aggregate.strength_factor", a.strength_factor, 0.0, MAX_AGGREGATE_FACTOR, &factor_range)?;
-        for (k, v) in [
-            ("aggregate.young_factor", a.young_factor),
-            ("aggregate.cohesion_factor", a.cohesion_factor),
-            ("aggregate.tensile_factor", a.tensile_factor),
-        ] {
+        for (k, v) in
+            [("aggregate.young_factor", a.young_factor), ("aggregate.cohesion_factor", a.cohesion_factor), ("aggregate.tensile_factor", a.tensile_factor)]
+        {
             if let Some(v) = v {
                 positive(k, v)?;
                 range(k, v, 0.0, MAX_AGGREGATE_FACTOR, &factor_range)?;
@@ -721,7 +678,13 @@ impl Scene {
         range("materials.mortar.cohesion", m.cohesion, 0.0, f64::MAX, "a stress >= 0 Pa")?;
         range("materials.mortar.tensile", m.tensile, 0.0, f64::MAX, "a stress >= 0 Pa")?;
         positive("materials.mortar.density", m.density)?;
-        range("materials.mortar.density", m.density, DENSITY_RANGE.0, DENSITY_RANGE.1, &format!("a density in [{}, {:e}] kg/m^3", DENSITY_RANGE.0, DENSITY_RANGE.1))?;
+        range(
+            "materials.mortar.density",
+            m.density,
+            DENSITY_RANGE.0,
+            DENSITY_RANGE.1,
+            &format!("a density in [{}, {:e}] kg/m^3", DENSITY_RANGE.0, DENSITY_RANGE.1),
+        )?;
         range("materials.itz.ratio", self.materials.itz.ratio, 1e-6, 10.0, "a ratio in (0, 10]")?;
 
         let l = &self.loading;

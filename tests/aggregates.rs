@@ -38,9 +38,8 @@ fn rigid_clump_mass_inertia_and_rigid_motion() {
         let (a, b) = (s.interactions.i[e] as usize, s.interactions.j[e] as usize);
         assert!(p.clump[a] == u32::MAX || p.clump[a] != p.clump[b]);
     }
-    let dist = |s: &mesofrac::state::State, a: usize, b: usize| {
-        ((s.particles.x[a] - s.particles.x[b]).powi(2) + (s.particles.y[a] - s.particles.y[b]).powi(2)).sqrt()
-    };
+    let dist =
+        |s: &mesofrac::state::State, a: usize, b: usize| ((s.particles.x[a] - s.particles.x[b]).powi(2) + (s.particles.y[a] - s.particles.y[b]).powi(2)).sqrt();
     let k = (0..c.len()).max_by_key(|&k| c.range(k).len()).unwrap();
     let members: Vec<usize> = c.members[c.range(k)].iter().map(|&q| q as usize).collect();
     let before: Vec<f64> = members.windows(2).map(|w| dist(&j.state, w[0], w[1])).collect();

@@ -41,7 +41,9 @@ fn names_after(code: &str, prefix: &str) -> BTreeSet<String> {
 fn code_of(path: &Path) -> String {
     let text = std::fs::read_to_string(path).unwrap();
     let lines: Vec<&str> = text.lines().collect();
-    let end = (0..lines.len()).find(|&i| lines[i].trim() == "#[cfg(test)]" && lines.get(i + 1).is_some_and(|l| l.trim_start().starts_with("mod "))).unwrap_or(lines.len());
+    let end = (0..lines.len())
+        .find(|&i| lines[i].trim() == "#[cfg(test)]" && lines.get(i + 1).is_some_and(|l| l.trim_start().starts_with("mod ")))
+        .unwrap_or(lines.len());
     lines[..end].iter().map(|l| l.find("//").map_or(*l, |i| &l[..i])).collect::<Vec<_>>().join("\n")
 }
 
@@ -171,7 +173,12 @@ fn no_import_cycle_between_top_level_modules() {
 
 #[test]
 fn no_import_cycle_inside_a_directory_module() {
-    let mut dirs: Vec<String> = std::fs::read_dir(src()).unwrap().map(|e| e.unwrap().path()).filter(|p| p.is_dir()).map(|p| p.file_name().unwrap().to_string_lossy().to_string()).collect();
+    let mut dirs: Vec<String> = std::fs::read_dir(src())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_dir())
+        .map(|p| p.file_name().unwrap().to_string_lossy().to_string())
+        .collect();
     dirs.sort();
     assert!(dirs.contains(&"fluid".to_string()));
     let mut found = Vec::new();

@@ -52,7 +52,10 @@ fn permeability_mode_reports_and_calibrates() {
 #[test]
 fn dry_scene_ignores_fluid_parameters() {
     let dry = small_scene_text(22, 200.0);
-    let other = dry.replace("[output]", "[fluid]\nmodel = \"none\"\nwater_viscosity = 5.0e-3\nwater_bulk_modulus = 1.0e9\nresidual_aperture = 3.0e-6\nsaturation = 0.2\n[output]");
+    let other = dry.replace(
+        "[output]",
+        "[fluid]\nmodel = \"none\"\nwater_viscosity = 5.0e-3\nwater_bulk_modulus = 1.0e9\nresidual_aperture = 3.0e-6\nsaturation = 0.2\n[output]",
+    );
     let mut a = job(&dry);
     let mut b = job(&other);
     assert!(!a.pipeline.stages.iter().any(|s| matches!(s, Stage::FluidFlow | Stage::FluidRemesh | Stage::FluidForces)));
@@ -92,9 +95,8 @@ fn remesh_at_every_step_stays_finite_and_conserves() {
 #[test]
 fn wet_runs_are_thread_count_invariant_and_replay() {
     let d = tempfile::tempdir().unwrap();
-    let text = wet_text("", "")
-        .replace("max_strain = 0.03", "max_strain = 0.03\nmax_steps = 300")
-        .replace("pictures = false", "pictures = true\nvtk_every = 150");
+    let text =
+        wet_text("", "").replace("max_strain = 0.03", "max_strain = 0.03\nmax_steps = 300").replace("pictures = false", "pictures = true\nvtk_every = 150");
     assert!(text.contains("pictures = true") && text.contains("max_steps = 300"));
     let scene = write_scene(d.path(), "w.toml", &text);
     let mut m = Vec::new();
@@ -110,7 +112,9 @@ fn wet_runs_are_thread_count_invariant_and_replay() {
     assert!(s["fluid_mass_error"].as_f64().unwrap().abs() < 1e-9);
     assert!(s["max_pore_pressure_mpa"].as_f64().unwrap() > 0.1);
     let curve = std::fs::read_to_string(out.join("curve.csv")).unwrap();
-    assert!(curve.lines().next().unwrap().ends_with("mean_pore_pressure_mpa,max_pore_pressure_mpa,max_fluid_velocity_m_s,water_mass_kg,air_mass_kg,plate_work_j"));
+    assert!(
+        curve.lines().next().unwrap().ends_with("mean_pore_pressure_mpa,max_pore_pressure_mpa,max_fluid_velocity_m_s,water_mass_kg,air_mass_kg,plate_work_j")
+    );
     // pictures are on: the wet run draws its pore-pressure map
     assert!(out.join("pore_pressure.png").exists(), "no pore_pressure.png");
     let cells = mesofrac::output::vtk::read_pvd(&out.join("cells.pvd")).unwrap();
@@ -170,7 +174,8 @@ fn larger_wet_network_is_thread_count_invariant() {
 #[test]
 fn saturated_specimen_at_100_per_second_is_stronger_than_dry() {
     let root = env!("CARGO_MANIFEST_DIR");
-    let scene = |name: &str| std::fs::read_to_string(format!("{root}/scenes/{name}")).unwrap().replace("stop_after_peak_ratio = 0.7", "stop_after_peak_ratio = 0.9");
+    let scene =
+        |name: &str| std::fs::read_to_string(format!("{root}/scenes/{name}")).unwrap().replace("stop_after_peak_ratio = 0.7", "stop_after_peak_ratio = 0.9");
     let (dry, wet) = (scene("dry_100.toml"), scene("wet_100.toml"));
     assert!(dry.contains("stop_after_peak_ratio = 0.9") && wet.contains("saturation = 1.0") && wet.contains("strain_rate = 100.0"));
     let strength = |text: &str| {
@@ -217,7 +222,8 @@ fn cracks_conduct_as_they_open_without_a_remesh() {
         }
         open += 1;
         // the pair is no longer bonded, and the channel's width and conductance follow the opening
-        let bonded = (0..s.interactions.len()).any(|q| (s.interactions.i[q], s.interactions.j[q]) == (i, k) && s.interactions.kind[q] == mesofrac::state::Kind::Bond as u32);
+        let bonded = (0..s.interactions.len())
+            .any(|q| (s.interactions.i[q], s.interactions.j[q]) == (i, k) && s.interactions.kind[q] == mesofrac::state::Kind::Bond as u32);
         assert!(!bonded, "channel {c} of a bonded pair is open");
         let w = w0 + net.channel_opening[c];
         assert_eq!(net.channel_width[c], w);
@@ -349,7 +355,13 @@ fn default_fluid_numerics_follow_the_reference_setting_before_the_peak() {
     }
     let n = upto.len() as f64;
     let (rs, rp) = ((ss / n).sqrt(), (sp / n).sqrt());
-    eprintln!("reference peak {peak:.2} MPa; up to 70 %: stress RMS {:.3} % (largest {:.3} %) of the peak, mean pore pressure RMS {:.3} % (largest {:.3} %) of the max excess {excess:.3} MPa", 100.0 * rs, 100.0 * ms, 100.0 * rp, 100.0 * mp);
+    eprintln!(
+        "reference peak {peak:.2} MPa; up to 70 %: stress RMS {:.3} % (largest {:.3} %) of the peak, mean pore pressure RMS {:.3} % (largest {:.3} %) of the max excess {excess:.3} MPa",
+        100.0 * rs,
+        100.0 * ms,
+        100.0 * rp,
+        100.0 * mp
+    );
     assert!(rs <= 0.01, "stress curve off the reference by {:.2} % RMS of the peak", 100.0 * rs);
     assert!(rp <= 0.02, "mean pore pressure off the reference by {:.2} % RMS of its excess", 100.0 * rp);
 }

@@ -12,25 +12,79 @@ use proptest::prelude::*;
 
 /// Keys of the scene schema (a sample of every table), as `table.key`.
 const KEYS: &[&str] = &[
-    "specimen.width", "specimen.height", "specimen.thickness", "specimen.radius_min", "specimen.radius_max",
-    "specimen.macroporosity", "specimen.macropore_diameter_min", "specimen.macropore_diameter_max",
-    "specimen.interaction_factor", "specimen.from_csv", "specimen.image.pixel_size", "specimen.image.mortar",
-    "aggregate.model", "aggregate.area_fraction", "aggregate.diameter_min", "aggregate.diameter_max",
-    "aggregate.strength_factor", "aggregate.young_factor", "materials.mortar.young", "materials.mortar.density",
-    "materials.mortar.stiffness_ratio", "materials.mortar.friction_deg", "materials.itz.ratio",
-    "loading.strain_rate", "loading.max_strain", "loading.max_steps", "loading.ramp_time",
-    "fluid.model", "fluid.saturation", "fluid.water_bulk_modulus", "fluid.cavitation_pressure",
-    "numerics.dt_safety", "numerics.dt", "numerics.damping", "numerics.flow_interval", "output.every",
-    "output.hash_every", "seed", "name", "bogus.key",
+    "specimen.width",
+    "specimen.height",
+    "specimen.thickness",
+    "specimen.radius_min",
+    "specimen.radius_max",
+    "specimen.macroporosity",
+    "specimen.macropore_diameter_min",
+    "specimen.macropore_diameter_max",
+    "specimen.interaction_factor",
+    "specimen.from_csv",
+    "specimen.image.pixel_size",
+    "specimen.image.mortar",
+    "aggregate.model",
+    "aggregate.area_fraction",
+    "aggregate.diameter_min",
+    "aggregate.diameter_max",
+    "aggregate.strength_factor",
+    "aggregate.young_factor",
+    "materials.mortar.young",
+    "materials.mortar.density",
+    "materials.mortar.stiffness_ratio",
+    "materials.mortar.friction_deg",
+    "materials.itz.ratio",
+    "loading.strain_rate",
+    "loading.max_strain",
+    "loading.max_steps",
+    "loading.ramp_time",
+    "fluid.model",
+    "fluid.saturation",
+    "fluid.water_bulk_modulus",
+    "fluid.cavitation_pressure",
+    "numerics.dt_safety",
+    "numerics.dt",
+    "numerics.damping",
+    "numerics.flow_interval",
+    "output.every",
+    "output.hash_every",
+    "seed",
+    "name",
+    "bogus.key",
 ];
 
 /// TOML values, ordinary and hostile.
 fn value() -> impl Strategy<Value = String> {
     prop_oneof![
         prop::sample::select(vec![
-            "0", "-0.0", "1", "-1", "1e300", "-1e300", "5e-324", "1e-300", "inf", "-inf", "nan", "0.05", "1e-3",
-            "2.5e-4", "100.0", "1e15", "18446744073709551615", "9223372036854775807", "\"\"", "\"rigid\"",
-            "\"two-phase\"", "\"/dev/zero\"", "true", "[]", "[1, 2]", "{}", "1979-05-27",
+            "0",
+            "-0.0",
+            "1",
+            "-1",
+            "1e300",
+            "-1e300",
+            "5e-324",
+            "1e-300",
+            "inf",
+            "-inf",
+            "nan",
+            "0.05",
+            "1e-3",
+            "2.5e-4",
+            "100.0",
+            "1e15",
+            "18446744073709551615",
+            "9223372036854775807",
+            "\"\"",
+            "\"rigid\"",
+            "\"two-phase\"",
+            "\"/dev/zero\"",
+            "true",
+            "[]",
+            "[1, 2]",
+            "{}",
+            "1979-05-27",
         ])
         .prop_map(str::to_string),
         any::<f64>().prop_map(|v| format!("{v:e}")),
@@ -41,21 +95,19 @@ fn value() -> impl Strategy<Value = String> {
 
 /// A scene of up to 8 assignments in their tables, sometimes with raw garbage mixed in.
 fn scene_text() -> impl Strategy<Value = String> {
-    (prop::collection::vec((prop::sample::select(KEYS.to_vec()), value()), 0..8), prop::option::of("[ -~\n]{0,40}")).prop_map(
-        |(kv, junk)| {
-            let mut t = String::new();
-            for (k, v) in kv {
-                match k.rsplit_once('.') {
-                    Some((table, key)) => t.push_str(&format!("[{table}]\n{key} = {v}\n")),
-                    None => t.push_str(&format!("{k} = {v}\n")),
-                }
+    (prop::collection::vec((prop::sample::select(KEYS.to_vec()), value()), 0..8), prop::option::of("[ -~\n]{0,40}")).prop_map(|(kv, junk)| {
+        let mut t = String::new();
+        for (k, v) in kv {
+            match k.rsplit_once('.') {
+                Some((table, key)) => t.push_str(&format!("[{table}]\n{key} = {v}\n")),
+                None => t.push_str(&format!("{k} = {v}\n")),
             }
-            if let Some(j) = junk {
-                t.push_str(&j);
-            }
-            t
-        },
-    )
+        }
+        if let Some(j) = junk {
+            t.push_str(&j);
+        }
+        t
+    })
 }
 
 proptest! {
@@ -88,7 +140,13 @@ fn csv_number() -> impl Strategy<Value = String> {
 }
 
 fn csv_text() -> impl Strategy<Value = String> {
-    let row = (csv_number(), csv_number(), csv_number(), prop::sample::select(vec!["mortar", "aggregate", "0", "1", "2", ""]), prop::sample::select(vec!["0", "1", "7", "-1", "x"]));
+    let row = (
+        csv_number(),
+        csv_number(),
+        csv_number(),
+        prop::sample::select(vec!["mortar", "aggregate", "0", "1", "2", ""]),
+        prop::sample::select(vec!["0", "1", "7", "-1", "x"]),
+    );
     (prop::collection::vec(row, 0..40), any::<bool>()).prop_map(|(rows, header)| {
         let mut t = if header { "x,y,r,phase,aggregate_id\n".to_string() } else { "x,y\n".to_string() };
         for (x, y, r, ph, id) in rows {
@@ -124,7 +182,12 @@ fn image_bytes() -> impl Strategy<Value = Vec<u8>> {
     let png = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/slice_example.png")).unwrap();
     let pgm = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/hostile/slice.pgm")).unwrap();
     prop_oneof![
-        (prop::sample::select(vec![png, pgm]), prop::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..6), any::<prop::sample::Index>(), any::<bool>())
+        (
+            prop::sample::select(vec![png, pgm]),
+            prop::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 1..6),
+            any::<prop::sample::Index>(),
+            any::<bool>()
+        )
             .prop_map(|(mut b, edits, cut, truncate)| {
                 for (i, v) in edits {
                     let k = i.index(b.len());
@@ -135,12 +198,11 @@ fn image_bytes() -> impl Strategy<Value = Vec<u8>> {
                 }
                 b
             }),
-        ("P[25]", 0u64..100_000, 0u64..100_000, 0u64..70_000, prop::collection::vec(any::<u8>(), 0..200))
-            .prop_map(|(magic, w, h, max, tail)| {
-                let mut b = format!("{magic}\n{w} {h}\n{max}\n").into_bytes();
-                b.extend(tail);
-                b
-            }),
+        ("P[25]", 0u64..100_000, 0u64..100_000, 0u64..70_000, prop::collection::vec(any::<u8>(), 0..200)).prop_map(|(magic, w, h, max, tail)| {
+            let mut b = format!("{magic}\n{w} {h}\n{max}\n").into_bytes();
+            b.extend(tail);
+            b
+        }),
         prop::collection::vec(any::<u8>(), 0..300),
     ]
 }

@@ -1,6 +1,6 @@
 //! Specimen generator (docs/model.md section 3): seeded, on target, no overlaps, every bond class.
 
-use mesofrac::dem::collide::{candidate_pairs, CollideScratch};
+use mesofrac::dem::collide::{CollideScratch, candidate_pairs};
 use mesofrac::scene::Scene;
 use mesofrac::specimen::{self, csv};
 use mesofrac::state::BondClass;

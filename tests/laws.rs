@@ -4,11 +4,11 @@
 
 use mesofrac::builders::{disks, free_pipeline, free_state, mortar_scene};
 use mesofrac::dem::collide::Adjacency;
-use mesofrac::dem::gather::{particle_force, ForceInputs};
+use mesofrac::dem::gather::PlateForces;
+use mesofrac::dem::gather::{ForceInputs, particle_force};
 use mesofrac::dem::law::ContactLaw;
 use mesofrac::dem::loading::LoadingParams;
-use mesofrac::dem::monitor::{monitor, observe, Observation, Stop};
-use mesofrac::dem::gather::PlateForces;
+use mesofrac::dem::monitor::{Observation, Stop, monitor, observe};
 use mesofrac::dem::timestep::critical_step;
 use mesofrac::scene::Scene;
 use mesofrac::state::{Interactions, Kind, Phase, State};

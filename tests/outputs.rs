@@ -17,11 +17,41 @@ fn a_run_writes_summary_curve_pictures_and_vtk() {
     assert!(o.status.success(), "{}", stderr(&o));
     // the stage table is printed
     assert!(stdout(&o).contains("contacts"), "{}", stdout(&o));
-    for f in ["summary.json", "curve.csv", "specimen.png", "stress_strain.png", "cracks_peak.png", "cracks_final.png", "displacement.png", "particles.pvd", "bonds.pvd", "replay/manifest.csv", "replay/final.mfs", "replay/scene.toml"] {
+    for f in [
+        "summary.json",
+        "curve.csv",
+        "specimen.png",
+        "stress_strain.png",
+        "cracks_peak.png",
+        "cracks_final.png",
+        "displacement.png",
+        "particles.pvd",
+        "bonds.pvd",
+        "replay/manifest.csv",
+        "replay/final.mfs",
+        "replay/scene.toml",
+    ] {
         assert!(out.join(f).exists(), "missing {f}");
     }
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    for k in ["strength_mpa", "strain_at_peak", "strain_at_peak_toe_corrected", "toe_strain", "modulus_gpa", "particles", "bonds", "broken_itz", "broken_mortar", "broken_aggregate", "steps", "dt", "wall_seconds", "stage_seconds", "final_state_hash", "damage"] {
+    for k in [
+        "strength_mpa",
+        "strain_at_peak",
+        "strain_at_peak_toe_corrected",
+        "toe_strain",
+        "modulus_gpa",
+        "particles",
+        "bonds",
+        "broken_itz",
+        "broken_mortar",
+        "broken_aggregate",
+        "steps",
+        "dt",
+        "wall_seconds",
+        "stage_seconds",
+        "final_state_hash",
+        "damage",
+    ] {
         assert!(!s[k].is_null(), "summary lacks {k}");
     }
     let (e, toe, ec) = (s["strain_at_peak"].as_f64().unwrap(), s["toe_strain"].as_f64().unwrap(), s["strain_at_peak_toe_corrected"].as_f64().unwrap());
@@ -36,7 +66,9 @@ fn a_run_writes_summary_curve_pictures_and_vtk() {
     assert!(s["damage"]["damage_at_peak"].as_f64().unwrap() > 0.0);
     assert!(s["damage"]["strain_at_1pct_broken"]["mortar"].as_f64().unwrap() > 0.0);
     let curve = std::fs::read_to_string(out.join("curve.csv")).unwrap();
-    assert!(curve.starts_with("step,time_s,strain,stress_mpa,stress_top_mpa,stress_bottom_mpa,broken_itz,broken_mortar,broken_aggregate,kinetic_energy_j,plate_work_j\n"));
+    assert!(curve.starts_with(
+        "step,time_s,strain,stress_mpa,stress_top_mpa,stress_bottom_mpa,broken_itz,broken_mortar,broken_aggregate,kinetic_energy_j,plate_work_j\n"
+    ));
     // VTK: frames listed in the pvd read back with the expected counts
     let frames = read_pvd(&out.join("particles.pvd")).unwrap();
     assert!(frames.len() >= 2);
@@ -65,8 +97,12 @@ fn label_image_round_trip_keeps_phase_fractions() {
     let (a, b) = (sp.report(), back.report());
     assert!((a.macroporosity - b.macroporosity).abs() < 0.01, "{} vs {}", a.macroporosity, b.macroporosity);
     assert!((a.aggregate_area_fraction - b.aggregate_area_fraction).abs() < 0.01);
-    assert!((a.aggregate_particle_area_fraction - b.aggregate_particle_area_fraction).abs() < 0.01 + 0.0,
-        "particles on aggregate {} vs {}", a.aggregate_particle_area_fraction, b.aggregate_particle_area_fraction);
+    assert!(
+        (a.aggregate_particle_area_fraction - b.aggregate_particle_area_fraction).abs() < 0.01 + 0.0,
+        "particles on aggregate {} vs {}",
+        a.aggregate_particle_area_fraction,
+        b.aggregate_particle_area_fraction
+    );
     assert!((a.mortar_particle_area_fraction - b.mortar_particle_area_fraction).abs() < 0.01);
     // aggregates come back as connected regions (two may touch at pixel resolution, and a tiny
     // one may hold no particle centre)

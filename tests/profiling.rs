@@ -25,7 +25,20 @@ fn profiled_run_has_the_hashes_of_a_plain_run_and_a_valid_trace() {
     let (plain, prof) = (t.path().join("plain"), t.path().join("prof"));
     let o = mesofrac(&["run", s.to_str().unwrap(), "--out", plain.to_str().unwrap(), "--quiet", "--threads", "2"]);
     ok(&o, "plain run");
-    let o = mesofrac(&["run", s.to_str().unwrap(), "--out", prof.to_str().unwrap(), "--quiet", "--threads", "2", "--profile", "--profile-steps", "20", "--profile-from", "100"]);
+    let o = mesofrac(&[
+        "run",
+        s.to_str().unwrap(),
+        "--out",
+        prof.to_str().unwrap(),
+        "--quiet",
+        "--threads",
+        "2",
+        "--profile",
+        "--profile-steps",
+        "20",
+        "--profile-from",
+        "100",
+    ]);
     ok(&o, "profiled run");
     assert_eq!(manifest(&plain), manifest(&prof), "profiling changed a state hash");
     assert!(!plain.join("profile.json").exists());

@@ -45,7 +45,10 @@ fn output_cadence_does_not_change_physics() {
     let d = tempfile::tempdir().unwrap();
     let a_text = scene_text("");
     let a = mesofrac::replay::manifest::Manifest::parse(&manifest(&run(d.path(), "a", &a_text, &["--steps", "300"]))).unwrap();
-    let b_text = a_text.replace("every = 20\n", "every = 7\n").replace("hash_every = 50\n", "hash_every = 30\n").replace("snapshot_every = 500\n", "snapshot_every = 90\n");
+    let b_text = a_text
+        .replace("every = 20\n", "every = 7\n")
+        .replace("hash_every = 50\n", "hash_every = 30\n")
+        .replace("snapshot_every = 500\n", "snapshot_every = 90\n");
     for key in ["\nevery = 7\n", "hash_every = 30\n", "snapshot_every = 90\n"] {
         assert!(b_text.contains(key), "{key} not set");
     }
@@ -94,11 +97,7 @@ fn restore_then_step_equals_step() {
         let mut other = Job::from_state(scene.clone(), String::new(), restored);
         job.advance(Some(k + 1), |_| {}).unwrap();
         other.advance(Some(k + 1), |_| {}).unwrap();
-        assert_eq!(
-            hash::state_bytes(&job.state).as_slice(),
-            hash::state_bytes(&other.state).as_slice(),
-            "step {k}"
-        );
+        assert_eq!(hash::state_bytes(&job.state).as_slice(), hash::state_bytes(&other.state).as_slice(), "step {k}");
     }
 }
 
@@ -187,7 +186,8 @@ fn resume_after_kill_matches_uninterrupted_run() {
     // wait for a snapshot past step 0, then kill (SIGKILL) mid-run
     let t0 = std::time::Instant::now();
     loop {
-        let n = std::fs::read_dir(out.join("replay")).map(|r| r.flatten().filter(|e| e.file_name().to_string_lossy().starts_with("snap_")).count()).unwrap_or(0);
+        let n =
+            std::fs::read_dir(out.join("replay")).map(|r| r.flatten().filter(|e| e.file_name().to_string_lossy().starts_with("snap_")).count()).unwrap_or(0);
         if n >= 3 || t0.elapsed().as_secs() > 60 {
             break;
         }

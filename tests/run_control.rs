@@ -33,12 +33,8 @@ fn summary(dir: &Path) -> serde_json::Value {
 
 /// Starts a run and waits until its loop is running (the step-0 snapshot exists).
 fn start_run(scene: &Path, out: &Path) -> std::process::Child {
-    let child = Command::new(exe())
-        .args(run_args(scene.to_str().unwrap(), out.to_str().unwrap()))
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child =
+        Command::new(exe()).args(run_args(scene.to_str().unwrap(), out.to_str().unwrap())).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
     let t0 = Instant::now();
     while !out.join("replay/snap_000000000.mfs").exists() {
         assert!(t0.elapsed() < LIMIT, "the run did not start");

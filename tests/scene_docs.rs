@@ -89,7 +89,11 @@ fn scene_docs_list_every_key_with_the_schema_default() {
         }
     }
     assert!(compared > 50, "only {compared} defaults compared: the table's format changed?");
-    assert!(missing.is_empty() && unknown.is_empty() && wrong.is_empty(), "docs/scene.md drifted from src/scene.rs:\nnot documented: {missing:?}\nnot in the schema: {unknown:?}\nwrong defaults:\n{}", wrong.join("\n"));
+    assert!(
+        missing.is_empty() && unknown.is_empty() && wrong.is_empty(),
+        "docs/scene.md drifted from src/scene.rs:\nnot documented: {missing:?}\nnot in the schema: {unknown:?}\nwrong defaults:\n{}",
+        wrong.join("\n")
+    );
 }
 
 /// Keys whose default is "none" or another key's value (optional fields the default scene

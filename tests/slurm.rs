@@ -151,8 +151,13 @@ fn start_cluster() -> (tempfile::TempDir, Cluster) {
     let m = |f: &str| dir.join("munge").join(f).display().to_string();
     cl.spawn(
         "munged",
-        Command::new(which("munged")).args(["-F", "-f"]).arg(format!("--socket={}", m("munge.socket"))).arg(format!("--key-file={}", m("munge.key")))
-            .arg(format!("--log-file={}", dir.join("munged.log").display())).arg(format!("--pid-file={}", m("munged.pid"))).arg(format!("--seed-file={}", m("munged.seed"))),
+        Command::new(which("munged"))
+            .args(["-F", "-f"])
+            .arg(format!("--socket={}", m("munge.socket")))
+            .arg(format!("--key-file={}", m("munge.key")))
+            .arg(format!("--log-file={}", dir.join("munged.log").display()))
+            .arg(format!("--pid-file={}", m("munged.pid")))
+            .arg(format!("--seed-file={}", m("munged.seed"))),
     );
     wait_for(&mut cl, "munged to create its socket", 15, |_| dir.join("munge/munge.socket").exists());
     cl.spawn("slurmctld", Command::new(which("slurmctld")).args(["-D", "-f"]).arg(&conf));
@@ -196,7 +201,11 @@ fn slurm_job_array_gives_the_local_hashes() {
     let w = work.path();
     let base = mesofrac::builders::small_scene_text(5, 100.0);
     std::fs::write(w.join("base.toml"), base).unwrap();
-    std::fs::write(w.join("s.toml"), "scene = \"base.toml\"\nname = \"slurm test\"\n\"loading.strain_rate\" = [100.0, 300.0]\n[set]\n\"loading.max_steps\" = 300\n").unwrap();
+    std::fs::write(
+        w.join("s.toml"),
+        "scene = \"base.toml\"\nname = \"slurm test\"\n\"loading.strain_rate\" = [100.0, 300.0]\n[set]\n\"loading.max_steps\" = 300\n",
+    )
+    .unwrap();
     let sweep = w.join("s.toml");
     let (local, array) = (w.join("local"), w.join("array"));
     let o = mesofrac(&["sweep", sweep.to_str().unwrap(), "--out", local.to_str().unwrap(), "--jobs", "2"]);

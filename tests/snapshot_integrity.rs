@@ -122,18 +122,30 @@ fn resume_refuses_foreign_snapshots_and_damaged_records_naming_the_file() {
     let other = run(t.path(), "other", 8, &["--steps", "733"]);
     type Damage<'a> = Box<dyn Fn(&Path) + 'a>;
     let cases: Vec<(&str, Damage, &str)> = vec![
-        ("foreign final", Box::new(|p: &Path| {
-            std::fs::copy(other.join("replay/final.mfs"), p.join("replay/final.mfs")).unwrap();
-        }), "final.mfs"),
+        (
+            "foreign final",
+            Box::new(|p: &Path| {
+                std::fs::copy(other.join("replay/final.mfs"), p.join("replay/final.mfs")).unwrap();
+            }),
+            "final.mfs",
+        ),
         ("emptied manifest", Box::new(|p: &Path| std::fs::write(p.join("replay/manifest.csv"), "").unwrap()), "manifest.csv"),
-        ("manifest without a row", Box::new(|p: &Path| {
-            let m = std::fs::read_to_string(p.join("replay/manifest.csv")).unwrap();
-            let kept: Vec<&str> = m.lines().enumerate().filter(|(k, _)| *k != 3).map(|(_, l)| l).collect();
-            std::fs::write(p.join("replay/manifest.csv"), kept.join("\n") + "\n").unwrap();
-        }), "manifest.csv"),
-        ("manifest of another run", Box::new(|p: &Path| {
-            std::fs::copy(other.join("replay/manifest.csv"), p.join("replay/manifest.csv")).unwrap();
-        }), "manifest.csv"),
+        (
+            "manifest without a row",
+            Box::new(|p: &Path| {
+                let m = std::fs::read_to_string(p.join("replay/manifest.csv")).unwrap();
+                let kept: Vec<&str> = m.lines().enumerate().filter(|(k, _)| *k != 3).map(|(_, l)| l).collect();
+                std::fs::write(p.join("replay/manifest.csv"), kept.join("\n") + "\n").unwrap();
+            }),
+            "manifest.csv",
+        ),
+        (
+            "manifest of another run",
+            Box::new(|p: &Path| {
+                std::fs::copy(other.join("replay/manifest.csv"), p.join("replay/manifest.csv")).unwrap();
+            }),
+            "manifest.csv",
+        ),
         ("emptied curve", Box::new(|p: &Path| std::fs::write(p.join("curve.csv"), "").unwrap()), "curve.csv"),
     ];
     for (k, (what, damage, needle)) in cases.iter().enumerate() {

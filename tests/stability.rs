@@ -70,22 +70,43 @@ const DRY_AND_FIXED: &[Case] = &[
 /// reworked; measured behaviour in docs/stability.md).
 const WET: &[Case] = &[
     Case { name: "wet, saturation 1, sealed", edits: &[("fluid.model", "\"two-phase\""), ("fluid.saturation", "1.0"), ("fluid.boundary", "\"sealed\"")] },
-    Case { name: "wet, K_w 2.2e10, sealed", edits: &[("fluid.model", "\"two-phase\""), ("fluid.water_bulk_modulus", "2.2e10"), ("fluid.boundary", "\"sealed\"")] },
+    Case {
+        name: "wet, K_w 2.2e10, sealed",
+        edits: &[("fluid.model", "\"two-phase\""), ("fluid.water_bulk_modulus", "2.2e10"), ("fluid.boundary", "\"sealed\"")],
+    },
     Case { name: "wet, triangle, drained", edits: &[("fluid.model", "\"two-phase\""), ("fluid.pore_model", "\"triangle\"")] },
     Case { name: "wet, triangle, sealed", edits: &[("fluid.model", "\"two-phase\""), ("fluid.pore_model", "\"triangle\""), ("fluid.boundary", "\"sealed\"")] },
     Case { name: "wet, residual_aperture 1e-3", edits: &[("fluid.model", "\"two-phase\""), ("fluid.residual_aperture", "1e-3")] },
     Case { name: "wet, water_viscosity 1e-12", edits: &[("fluid.model", "\"two-phase\""), ("fluid.water_viscosity", "1e-12")] },
-    Case { name: "wet, remesh every step", edits: &[("fluid.model", "\"two-phase\""), ("numerics.remesh_check_interval", "1"), ("numerics.remesh_every", "1")] },
+    Case {
+        name: "wet, remesh every step",
+        edits: &[("fluid.model", "\"two-phase\""), ("numerics.remesh_check_interval", "1"), ("numerics.remesh_every", "1")],
+    },
     Case { name: "wet, sat 0, drained, merged", edits: &[("fluid.model", "\"two-phase\""), ("fluid.saturation", "0.0")] },
     Case { name: "wet, sat 0, sealed, merged", edits: &[("fluid.model", "\"two-phase\""), ("fluid.saturation", "0.0"), ("fluid.boundary", "\"sealed\"")] },
-    Case { name: "wet, sat 0, drained, triangle", edits: &[("fluid.model", "\"two-phase\""), ("fluid.saturation", "0.0"), ("fluid.pore_model", "\"triangle\"")] },
-    Case { name: "wet, sat 0, sealed, triangle", edits: &[("fluid.model", "\"two-phase\""), ("fluid.saturation", "0.0"), ("fluid.boundary", "\"sealed\""), ("fluid.pore_model", "\"triangle\"")] },
+    Case {
+        name: "wet, sat 0, drained, triangle",
+        edits: &[("fluid.model", "\"two-phase\""), ("fluid.saturation", "0.0"), ("fluid.pore_model", "\"triangle\"")],
+    },
+    Case {
+        name: "wet, sat 0, sealed, triangle",
+        edits: &[("fluid.model", "\"two-phase\""), ("fluid.saturation", "0.0"), ("fluid.boundary", "\"sealed\""), ("fluid.pore_model", "\"triangle\"")],
+    },
     Case { name: "wet, sat 0.5, drained, merged", edits: &[("fluid.model", "\"two-phase\""), ("fluid.saturation", "0.5")] },
     Case { name: "wet, sat 0.5, sealed, merged", edits: &[("fluid.model", "\"two-phase\""), ("fluid.saturation", "0.5"), ("fluid.boundary", "\"sealed\"")] },
-    Case { name: "wet, sat 0.5, drained, triangle", edits: &[("fluid.model", "\"two-phase\""), ("fluid.saturation", "0.5"), ("fluid.pore_model", "\"triangle\"")] },
-    Case { name: "wet, sat 0.5, sealed, triangle", edits: &[("fluid.model", "\"two-phase\""), ("fluid.saturation", "0.5"), ("fluid.boundary", "\"sealed\""), ("fluid.pore_model", "\"triangle\"")] },
+    Case {
+        name: "wet, sat 0.5, drained, triangle",
+        edits: &[("fluid.model", "\"two-phase\""), ("fluid.saturation", "0.5"), ("fluid.pore_model", "\"triangle\"")],
+    },
+    Case {
+        name: "wet, sat 0.5, sealed, triangle",
+        edits: &[("fluid.model", "\"two-phase\""), ("fluid.saturation", "0.5"), ("fluid.boundary", "\"sealed\""), ("fluid.pore_model", "\"triangle\"")],
+    },
     Case { name: "wet, sat 1, drained, merged", edits: &[("fluid.model", "\"two-phase\""), ("fluid.saturation", "1.0")] },
-    Case { name: "wet, sat 1, drained, triangle", edits: &[("fluid.model", "\"two-phase\""), ("fluid.saturation", "1.0"), ("fluid.pore_model", "\"triangle\"")] },
+    Case {
+        name: "wet, sat 1, drained, triangle",
+        edits: &[("fluid.model", "\"two-phase\""), ("fluid.saturation", "1.0"), ("fluid.pore_model", "\"triangle\"")],
+    },
 ];
 
 /// The base scene with a case's edits applied.

@@ -328,7 +328,10 @@ fn a_run_without_a_strength_is_no_number_and_is_counted() {
     assert!(fast["strength_reason"].contains("dynamic balance"), "{fast:?}");
     assert!(slow["strength_mpa"].parse::<f64>().unwrap() > 0.0 && slow["strength_reason"].is_empty() && !slow["dif"].is_empty(), "{slow:?}");
     let pts = csv_rows(&out.join("points.csv"));
-    assert_eq!((pts[1]["done"].as_str(), pts[1]["with_strength"].as_str(), pts[1]["strength_mpa_mean"].as_str(), pts[1]["dif_mean"].as_str()), ("1", "0", "", ""));
+    assert_eq!(
+        (pts[1]["done"].as_str(), pts[1]["with_strength"].as_str(), pts[1]["strength_mpa_mean"].as_str(), pts[1]["dif_mean"].as_str()),
+        ("1", "0", "", "")
+    );
     let md = std::fs::read_to_string(out.join("results.md")).unwrap();
     assert!(md.contains("| 5000 | grid | 1/1 | n/a |"), "{md}");
     assert!(md.contains(&format!("- case 1 `{}`: no strength: no step reached dynamic balance", ids[1])), "{md}");

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The published pure-DEM study (SPEC.md section 1): stress-strain curves for strain rates
+# The published pure-DEM study (docs/model.md section 1): stress-strain curves for strain rates
 # 0.1, 1, 10, 50, 100 and 1000 1/s with breakable aggregate factors 2, 5 and 10, with the
 # calibrated micro-parameters of scenes/dry_100.toml (studies/fig3_rate_factor.toml is the
 # same study as a sweep file, with a measured DIF reference). Results: OUT/sweep/results.md, results.csv,

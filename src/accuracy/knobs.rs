@@ -160,15 +160,12 @@ pub fn plan(spec: Option<&str>, scene: &Scene) -> Result<Plan> {
                     None => (item, None),
                 };
                 let knob = Knob::from_name(name).ok_or_else(|| {
-                    Error::input(format!(
-                        "--knobs: unknown knob '{name}'; allowed: {}",
-                        Knob::ALL.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")
-                    ))
+                    Error::input(format!("--knobs: unknown knob '{name}'; allowed: {}", Knob::ALL.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")))
                 })?;
-                if let Some(vals) = &values {
-                    if vals.iter().any(|x| x.is_empty()) {
-                        return Err(Error::input(format!("--knobs {item}: an empty value; give values as {name}=v1:v2")));
-                    }
+                if let Some(vals) = &values
+                    && vals.iter().any(|x| x.is_empty())
+                {
+                    return Err(Error::input(format!("--knobs {item}: an empty value; give values as {name}=v1:v2")));
                 }
                 if v.iter().any(|(k, _, _): &(Knob, _, _)| *k == knob) {
                     return Err(Error::input(format!("--knobs: knob '{name}' is given twice")));
@@ -216,7 +213,9 @@ mod tests {
         assert_eq!(p[1].1, vec!["merged", "triangle"]);
         let tol = plan(Some("pressure_tolerance=0.0001"), &wet).unwrap();
         assert_eq!(tol[0].1, vec!["1e-4"]);
-        for (spec, word) in [("dt_safty", "dt_safty"), ("dt_safety=abc", "abc"), ("pore_model=cubes", "cubes"), ("flow_interval=0", "flow_interval=0"), ("dt_safety=", "empty")] {
+        for (spec, word) in
+            [("dt_safty", "dt_safty"), ("dt_safety=abc", "abc"), ("pore_model=cubes", "cubes"), ("flow_interval=0", "flow_interval=0"), ("dt_safety=", "empty")]
+        {
             let e = plan(Some(spec), &wet).unwrap_err();
             assert_eq!(e.exit_code(), 2);
             assert!(e.to_string().contains(word), "{spec}: {e}");

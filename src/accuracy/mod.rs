@@ -131,7 +131,13 @@ pub fn cases(base: &Scene, plan: &knobs::Plan, repeats: u64) -> Result<Vec<Case>
         runs: realizations(&reference, "reference", "reference", 0, repeats)?,
     }];
     if repeats == 1 {
-        out.push(Case { id: NOISE.into(), knob: None, value: "dt x (1 - 1e-9)".into(), is_reference: false, runs: realizations(&reference, NOISE, NOISE, 1, 1)? });
+        out.push(Case {
+            id: NOISE.into(),
+            knob: None,
+            value: "dt x (1 - 1e-9)".into(),
+            is_reference: false,
+            runs: realizations(&reference, NOISE, NOISE, 1, 1)?,
+        });
     }
     for (knob, values, _) in plan {
         for v in values {

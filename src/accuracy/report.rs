@@ -11,7 +11,7 @@ use super::{Case, NOISE};
 use crate::error::{Error, Result};
 use crate::output::atomic_write;
 use crate::output::plot::{self, PlotSpec, Series, Style};
-use crate::scene::{Scene, P0};
+use crate::scene::{P0, Scene};
 use std::path::Path;
 
 /// One row of the table.
@@ -119,7 +119,13 @@ fn label(c: &Case) -> String {
 }
 
 fn rel(x: f64, r: f64) -> f64 {
-    if r != 0.0 { (x - r) / r.abs() } else if x == r { 0.0 } else { f64::NAN }
+    if r != 0.0 {
+        (x - r) / r.abs()
+    } else if x == r {
+        0.0
+    } else {
+        f64::NAN
+    }
 }
 
 /// Rows of every case (knob values equal to the reference take the reference's results),
@@ -128,11 +134,7 @@ pub fn collect(cases: &[Case], dir: &Path) -> Result<Vec<Row>> {
     let reference = read_case(&cases[0], dir)?;
     let mut rows = Vec::new();
     for c in cases {
-        let mut r = if c.is_reference {
-            Row { id: c.id.clone(), knob: label(c), value: c.value.clone(), ..reference.clone() }
-        } else {
-            read_case(c, dir)?
-        };
+        let mut r = if c.is_reference { Row { id: c.id.clone(), knob: label(c), value: c.value.clone(), ..reference.clone() } } else { read_case(c, dir)? };
         let gauge = |p: f64| p - P0 * 1e-6;
         r.err_strength = rel(r.strength_mpa, reference.strength_mpa);
         r.err_strain_at_peak = rel(r.strain_at_peak, reference.strain_at_peak);
@@ -223,7 +225,9 @@ fn markdown(base: &Scene, rows: &[Row], repeats: u64) -> String {
             pct(n.err_modulus)
         ));
     }
-    md.push_str(&format!("pareto.png: |error in f_c| against wall time, both logarithmic; errors below {ERROR_FLOOR:e} (the reference's zero) are drawn at {ERROR_FLOOR:e}.\n\n"));
+    md.push_str(&format!(
+        "pareto.png: |error in f_c| against wall time, both logarithmic; errors below {ERROR_FLOOR:e} (the reference's zero) are drawn at {ERROR_FLOOR:e}.\n\n"
+    ));
     let sd = repeats > 1;
     md.push_str("| knob | value | f_c MPa |");
     if sd {
@@ -246,19 +250,11 @@ fn markdown(base: &Scene, rows: &[Row], repeats: u64) -> String {
         if sd {
             md.push_str(&format!(" {:.2} |", 100.0 * x.strength_std_mpa / x.strength_mpa));
         }
-        md.push_str(&format!(
-            " {} | {} | {} |",
-            pct(x.err_strength),
-            pct(x.err_strain_at_peak),
-            pct(x.err_modulus)
-        ));
+        md.push_str(&format!(" {} | {} | {} |", pct(x.err_strength), pct(x.err_strain_at_peak), pct(x.err_modulus)));
         if wet {
             md.push_str(&format!(" {} | {} |", pct(x.err_max_pore_pressure), pct(x.err_mean_pore_pressure)));
         }
-        md.push_str(&format!(
-            " {:.4} | {:.1} | {} | {} | {:.0} | {} |\n",
-            x.stress_imbalance, x.wall_seconds, x.steps, x.particles, x.max_rss_mib, x.status
-        ));
+        md.push_str(&format!(" {:.4} | {:.1} | {} | {} | {:.0} | {} |\n", x.stress_imbalance, x.wall_seconds, x.steps, x.particles, x.max_rss_mib, x.status));
     }
     md
 }
@@ -295,11 +291,8 @@ pub fn pareto_plot(rows: &[Row], title: &str) -> crate::output::raster::Canvas {
     // the noise floor and the reference as legend entries: the legend is placed where it
     // hides the fewest series points, and a labelled marker's text could hide a knob's point
     for (name, label, color) in [(NOISE, "noise floor", [188, 189, 34]), ("reference", "reference", [0, 0, 0])] {
-        let points: Vec<(f64, f64)> = rows
-            .iter()
-            .filter(|r| r.knob == name && r.err_strength.is_finite())
-            .map(|r| (r.wall_seconds, y(r.err_strength)))
-            .collect();
+        let points: Vec<(f64, f64)> =
+            rows.iter().filter(|r| r.knob == name && r.err_strength.is_finite()).map(|r| (r.wall_seconds, y(r.err_strength))).collect();
         if !points.is_empty() {
             series.push(Series { label: label.into(), points, color, style: Style::Points });
         }

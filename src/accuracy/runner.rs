@@ -68,8 +68,7 @@ pub fn run_case(exe: &Path, id: &str, p: &CasePaths, threads: usize) -> Result<C
         .stderr(err_file)
         .spawn()
         .map_err(|e| Error::input(format!("cannot start {}: {e}", exe.display())))?;
-    let (code, max_rss_kib) = wait_with_rusage(child.id())
-        .map_err(|e| Error::io(exe, e))?;
+    let (code, max_rss_kib) = wait_with_rusage(child.id()).map_err(|e| Error::io(exe, e))?;
     let wall_seconds = t0.elapsed().as_secs_f64();
     // 130 / 143: the run stopped at a SIGINT / SIGTERM with its records written; that is not a
     // result, so no case.json (the next study runs the case again)

@@ -9,7 +9,7 @@ use crate::builders;
 use crate::error::{Error, Result};
 use crate::output::atomic_write;
 use crate::output::plot::{self, PlotSpec, Series, Style};
-use crate::run::{with_threads, Job};
+use crate::run::{Job, with_threads};
 use crate::scene::Scene;
 use std::path::Path;
 use std::time::Instant;
@@ -119,7 +119,9 @@ pub fn scaling(o: &Options) -> Result<Vec<Point>> {
 
 fn write(out: &Path, points: &[Point]) -> Result<()> {
     let mut csv = String::from("kind,particles,threads,steps,setup_seconds,step_seconds,ns_per_particle_step,fluid_share,load_average\n");
-    let mut md = String::from("| kind | particles | threads | steps | setup s | steps s | ns per particle-step | fluid share | load average |\n|---|---|---|---|---|---|---|---|---|\n");
+    let mut md = String::from(
+        "| kind | particles | threads | steps | setup s | steps s | ns per particle-step | fluid share | load average |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
     for p in points {
         let kind = if p.wet { "wet" } else { "dry" };
         csv.push_str(&format!(
@@ -154,11 +156,8 @@ pub fn scaling_plot(points: &[Point]) -> crate::output::raster::Canvas {
         .iter()
         .enumerate()
         .map(|(k, &(wet, t))| {
-            let mut pts: Vec<(f64, f64)> = points
-                .iter()
-                .filter(|p| p.wet == wet && p.threads == t)
-                .map(|p| (p.particles as f64, p.ns_per_particle_step.log10()))
-                .collect();
+            let mut pts: Vec<(f64, f64)> =
+                points.iter().filter(|p| p.wet == wet && p.threads == t).map(|p| (p.particles as f64, p.ns_per_particle_step.log10())).collect();
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
             Series {
                 label: format!("{}, {t} thread{}", if wet { "wet" } else { "dry" }, if t == 1 { "" } else { "s" }),

@@ -32,15 +32,6 @@ pub struct Body {
 pub fn pack(p: &Particles, out: &mut Vec<Body>) {
     out.resize(p.len(), Body::default());
     out.par_iter_mut().enumerate().for_each(|(q, b)| {
-        *b = Body {
-            x: p.x[q],
-            y: p.y[q],
-            vx: p.vx[q],
-            vy: p.vy[q],
-            omega: p.omega[q],
-            r: p.radius[q],
-            inv_m: 1.0 / p.mass[q],
-            inv_i: 1.0 / p.inertia[q],
-        };
+        *b = Body { x: p.x[q], y: p.y[q], vx: p.vx[q], vy: p.vy[q], omega: p.omega[q], r: p.radius[q], inv_m: 1.0 / p.mass[q], inv_i: 1.0 / p.inertia[q] };
     });
 }

@@ -7,7 +7,7 @@
 use super::bodies::Body;
 use super::gather::ParticleForces;
 use super::integrate::damped;
-use crate::state::{Clumps, Particles, NO_CLUMP};
+use crate::state::{Clumps, NO_CLUMP, Particles};
 use rayon::prelude::*;
 
 /// Builds one clump per aggregate id > 0 listed in `ids` (ascending) from its member particles
@@ -78,66 +78,64 @@ pub fn step(c: &mut Clumps, p: &mut Particles, bodies: &mut [Body], f: &Particle
     let (members, start, mdx, mdy) = (&c.members, &c.member_start, &c.member_dx, &c.member_dy);
     let (mass, inertia) = (&c.mass, &c.inertia);
     let (px, py) = (&p.x, &p.y);
-    s.rot = c
-        .x
-        .par_iter_mut()
-        .zip(c.y.par_iter_mut())
-        .zip(c.theta.par_iter_mut())
-        .zip(c.vx.par_iter_mut())
-        .zip(c.vy.par_iter_mut())
-        .zip(c.omega.par_iter_mut())
-        .enumerate()
-        .map(|(k, (((((x, y), th), vx), vy), w))| {
-            let (mut fx, mut fy, mut t) = (0.0, 0.0, 0.0);
-            for &q in &members[start[k] as usize..start[k + 1] as usize] {
-                let q = q as usize;
-                let (rx, ry) = (px[q] - *x, py[q] - *y);
-                fx += f.fx[q];
-                fy += f.fy[q];
-                t += f.torque[q] + rx * f.fy[q] - ry * f.fx[q];
-            }
-            let (inv_m, inv_i) = (1.0 / mass[k], 1.0 / inertia[k]);
-            *vx += dt * damped(fx, *vx, inv_m, dt, alpha) * inv_m;
-            *vy += dt * damped(fy, *vy, inv_m, dt, alpha) * inv_m;
-            *w += dt * damped(t, *w, inv_i, dt, alpha) * inv_i;
-            *x += dt * *vx;
-            *y += dt * *vy;
-            *th += dt * *w;
-            (libm::cos(*th), libm::sin(*th))
-        })
-        .collect();
+    s.rot =
+        c.x.par_iter_mut()
+            .zip(c.y.par_iter_mut())
+            .zip(c.theta.par_iter_mut())
+            .zip(c.vx.par_iter_mut())
+            .zip(c.vy.par_iter_mut())
+            .zip(c.omega.par_iter_mut())
+            .enumerate()
+            .map(|(k, (((((x, y), th), vx), vy), w))| {
+                let (mut fx, mut fy, mut t) = (0.0, 0.0, 0.0);
+                for &q in &members[start[k] as usize..start[k + 1] as usize] {
+                    let q = q as usize;
+                    let (rx, ry) = (px[q] - *x, py[q] - *y);
+                    fx += f.fx[q];
+                    fy += f.fy[q];
+                    t += f.torque[q] + rx * f.fy[q] - ry * f.fx[q];
+                }
+                let (inv_m, inv_i) = (1.0 / mass[k], 1.0 / inertia[k]);
+                *vx += dt * damped(fx, *vx, inv_m, dt, alpha) * inv_m;
+                *vy += dt * damped(fy, *vy, inv_m, dt, alpha) * inv_m;
+                *w += dt * damped(t, *w, inv_i, dt, alpha) * inv_i;
+                *x += dt * *vx;
+                *y += dt * *vy;
+                *th += dt * *w;
+                (libm::cos(*th), libm::sin(*th))
+            })
+            .collect();
     let (cx, cy, cth, cvx, cvy, cw, rot, slot) = (&c.x, &c.y, &c.theta, &c.vx, &c.vy, &c.omega, &s.rot, &s.slot);
     let (clump, x_ref, y_ref) = (&p.clump, &p.x_ref, &p.y_ref);
-    let disp: Vec<f64> = p
-        .x
-        .par_iter_mut()
-        .zip(p.y.par_iter_mut())
-        .zip(p.theta.par_iter_mut())
-        .zip(p.vx.par_iter_mut())
-        .zip(p.vy.par_iter_mut())
-        .zip(p.omega.par_iter_mut())
-        .zip(bodies.par_iter_mut())
-        .enumerate()
-        .map(|(q, ((((((x, y), th), vx), vy), w), b))| {
-            let k = clump[q];
-            if k == NO_CLUMP {
-                return 0.0;
-            }
-            let k = k as usize;
-            let m = slot[q] as usize;
-            let (co, si) = rot[k];
-            let (rx, ry) = (co * mdx[m] - si * mdy[m], si * mdx[m] + co * mdy[m]);
-            *x = cx[k] + rx;
-            *y = cy[k] + ry;
-            *th = cth[k];
-            *vx = cvx[k] - cw[k] * ry;
-            *vy = cvy[k] + cw[k] * rx;
-            *w = cw[k];
-            (b.x, b.y, b.vx, b.vy, b.omega) = (*x, *y, *vx, *vy, *w);
-            let (dx, dy) = (*x - x_ref[q], *y - y_ref[q]);
-            dx * dx + dy * dy
-        })
-        .collect();
+    let disp: Vec<f64> =
+        p.x.par_iter_mut()
+            .zip(p.y.par_iter_mut())
+            .zip(p.theta.par_iter_mut())
+            .zip(p.vx.par_iter_mut())
+            .zip(p.vy.par_iter_mut())
+            .zip(p.omega.par_iter_mut())
+            .zip(bodies.par_iter_mut())
+            .enumerate()
+            .map(|(q, ((((((x, y), th), vx), vy), w), b))| {
+                let k = clump[q];
+                if k == NO_CLUMP {
+                    return 0.0;
+                }
+                let k = k as usize;
+                let m = slot[q] as usize;
+                let (co, si) = rot[k];
+                let (rx, ry) = (co * mdx[m] - si * mdy[m], si * mdx[m] + co * mdy[m]);
+                *x = cx[k] + rx;
+                *y = cy[k] + ry;
+                *th = cth[k];
+                *vx = cvx[k] - cw[k] * ry;
+                *vy = cvy[k] + cw[k] * rx;
+                *w = cw[k];
+                (b.x, b.y, b.vx, b.vy, b.omega) = (*x, *y, *vx, *vy, *w);
+                let (dx, dy) = (*x - x_ref[q], *y - y_ref[q]);
+                dx * dx + dy * dy
+            })
+            .collect();
     disp.into_iter().fold(0.0, f64::max)
 }
 

@@ -7,9 +7,9 @@
 //! partners sorted, and chunks concatenated in particle order: the list is sorted by (i, j)
 //! whatever the thread count. Pairs inside one rigid clump are never listed.
 
-use super::law::ContactLaw;
 use super::CHUNK;
-use crate::state::{BondClass, Interactions, Kind, Particles, NO_CLUMP};
+use super::law::ContactLaw;
+use crate::state::{BondClass, Interactions, Kind, NO_CLUMP, Particles};
 use rayon::prelude::*;
 
 /// Per-particle list of interactions (CSR), rebuilt with the interaction list.

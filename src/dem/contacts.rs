@@ -36,14 +36,7 @@ pub type NormalForce = f64;
 
 /// Evaluates every interaction; writes `out[k]` and `normal[k]`, updates kinds, shear forces and
 /// references in place; returns the bonds that broke, in interaction order.
-pub fn compute(
-    bodies: &[Body],
-    c: &mut Interactions,
-    tan_mu: f64,
-    dt: f64,
-    out: &mut Vec<PairForce>,
-    normal: &mut Vec<NormalForce>,
-) -> Vec<Break> {
+pub fn compute(bodies: &[Body], c: &mut Interactions, tan_mu: f64, dt: f64, out: &mut Vec<PairForce>, normal: &mut Vec<NormalForce>) -> Vec<Break> {
     let n = c.len();
     out.resize(n, [0.0; 4]);
     normal.resize(n, 0.0);

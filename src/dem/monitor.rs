@@ -53,13 +53,7 @@ pub struct Observation {
 pub fn observe(s: &State, forces: PlateForces, kinetic_energy: f64) -> Observation {
     let area = s.width * s.thickness;
     let (top, bottom) = if area > 0.0 { (forces.top / area, forces.bottom / area) } else { (0.0, 0.0) };
-    Observation {
-        stress: 0.5 * (top + bottom),
-        stress_top: top,
-        stress_bottom: bottom,
-        strain: s.strain(),
-        kinetic_energy,
-    }
+    Observation { stress: 0.5 * (top + bottom), stress_top: top, stress_bottom: bottom, strain: s.strain(), kinetic_energy }
 }
 
 /// Updates the peak and checks the stop rules; `energy_floor` [J] is the tolerance of the

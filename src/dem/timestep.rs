@@ -2,7 +2,7 @@
 //! of the particle's bonds and touching contacts (YADE's global-stiffness estimate, docs/model.md section 2).
 //! Clump members use their own mass: conservative.
 
-use super::law::{plate_stiffness, ContactLaw};
+use super::law::{ContactLaw, plate_stiffness};
 use crate::state::{Interactions, Kind, Particles, State};
 
 /// sqrt(m_i / K_i) minimised over particles with at least one stiff interaction [s];
@@ -24,6 +24,24 @@ pub fn critical_step(p: &Particles, c: &Interactions, extra: impl Fn(usize) -> f
         }
     }
     best
+}
+
+/// sqrt(m/K) minimised over particles, with plate stiffness for particles on a plate [s].
+/// The time step of a run is `numerics.dt_safety` times this (`specimen::build` sets it once;
+/// the pore fluid adds no bound: its exchange is implicit).
+pub fn stable_step(state: &State, law: &ContactLaw) -> f64 {
+    let p = &state.particles;
+    let pl = &state.plates;
+    let tol = 1e-9 * pl.height0().abs().max(1e-3);
+    let extra = |q: usize| {
+        let (y, r) = (p.y[q], p.radius[q]);
+        let on = pl.active != 0 && (y + r >= pl.top_y - tol || y - r <= pl.bottom_y + tol);
+        if on { plate_stiffness(law.plate_young[(p.phase[q] & 1) as usize], r) } else { 0.0 }
+    };
+    critical_step(p, &state.interactions, extra).unwrap_or_else(|| {
+        // nothing touches: a particle against one neighbour of its own size
+        (0..p.len()).map(|q| (p.mass[q] / (law.classes[0].young * p.radius[q])).sqrt()).fold(f64::MAX, f64::min)
+    })
 }
 
 #[cfg(test)]
@@ -67,24 +85,4 @@ mod tests {
         s.numerics.density_scaling = 16.0;
         assert_eq!(crate::pipeline::wave_speed(&s), 0.25 * c1);
     }
-}
-
-/// sqrt(m/K) minimised over particles, with plate stiffness for particles on a plate [s].
-/// The time step of a run is `numerics.dt_safety` times this (`specimen::build` sets it once;
-/// the pore fluid adds no bound: its exchange is implicit).
-pub fn stable_step(state: &State, law: &ContactLaw) -> f64 {
-    let p = &state.particles;
-    let pl = &state.plates;
-    let tol = 1e-9 * pl.height0().abs().max(1e-3);
-    let extra = |q: usize| {
-        let (y, r) = (p.y[q], p.radius[q]);
-        let on = pl.active != 0 && (y + r >= pl.top_y - tol || y - r <= pl.bottom_y + tol);
-        if on { plate_stiffness(law.plate_young[(p.phase[q] & 1) as usize], r) } else { 0.0 }
-    };
-    critical_step(p, &state.interactions, extra).unwrap_or_else(|| {
-        // nothing touches: a particle against one neighbour of its own size
-        (0..p.len())
-            .map(|q| (p.mass[q] / (law.classes[0].young * p.radius[q])).sqrt())
-            .fold(f64::MAX, f64::min)
-    })
 }

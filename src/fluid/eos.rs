@@ -47,7 +47,6 @@ pub const VAPOUR_PRESSURE: f64 = 2.34e3;
 /// by Briggs (J. Appl. Phys. 21, 721, 1950; -277 atm at 10 C).
 pub const CAVITATION_PRESSURE: f64 = -28.0e6;
 
-
 impl Eos {
     /// Water density (kg/m^3) at p (Pa).
     #[inline]

@@ -87,9 +87,9 @@ pub fn cell_rate(net: &Network, c: usize, vx: &[f64], vy: &[f64], plate_vy: [f64
 
 #[cfg(test)]
 mod tests {
-    use super::super::network::{build_network, NetworkParams, PoreModel};
-    use super::super::testutil::*;
     use super::super::MeshParams;
+    use super::super::network::{NetworkParams, PoreModel, build_network};
+    use super::super::testutil::*;
     use super::*;
 
     /// A central particle, a ring of 8 bonded particles around it (not touching it) and an

@@ -155,11 +155,11 @@ pub fn segment_free_length(a: [f64; 2], b: [f64; 2], disks: &[([f64; 2], f64)]) 
     let mut iv: [(f64, f64); 8] = [(0.0, 0.0); 8];
     let mut n = 0;
     for &(c, r) in disks {
-        if let Some(t) = segment_disk_interval(a, b, c, r) {
-            if n < 8 {
-                iv[n] = t;
-                n += 1;
-            }
+        if let Some(t) = segment_disk_interval(a, b, c, r)
+            && n < 8
+        {
+            iv[n] = t;
+            n += 1;
         }
     }
     let iv = &mut iv[..n];

@@ -18,9 +18,9 @@
 //!   (viscous diffusion across the gap, time w^2 / (4 nu)) faster than the flow changes, so the
 //!   quasi-steady cubic law holds.
 
-use super::state::FluidState;
-use super::params::FluidParams;
 use super::network::CHANNEL_S2S;
+use super::params::FluidParams;
+use super::state::FluidState;
 
 /// Loss coefficient K of the entrance and exit of a slit (developing flow 0.674, sudden
 /// contraction about 0.5, sudden expansion 1), the value the estimates use.

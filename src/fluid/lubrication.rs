@@ -24,7 +24,7 @@
 //! equal and opposite (momentum conserved), dissipative (F . v = -c v_n^2). Computed per
 //! channel in channel order and added into the fluid forces in that order (deterministic).
 
-use super::network::{Network, CHANNEL_S2S};
+use super::network::{CHANNEL_S2S, Network};
 
 /// Coefficient c (N s/m) of the squeeze-film force F = c v of two parallel cylinders of radii
 /// r1, r2 (m) and length t (m) at gap h (m) in a fluid of viscosity mu (Pa s):
@@ -151,12 +151,17 @@ mod tests {
     /// dissipative, vanish in dry slits and for a rigid motion, and follow c v_n on a pair.
     #[test]
     fn network_forces_conserve_momentum_and_dissipate() {
-        use super::super::network::{build_network, NetworkParams, PoreModel};
-        use super::super::testutil::square_lattice;
         use super::super::MeshParams;
+        use super::super::network::{NetworkParams, PoreModel, build_network};
+        use super::super::testutil::square_lattice;
         let r = 0.2e-3;
         let pk = square_lattice(3, 3, r);
-        let np = NetworkParams { mesh: MeshParams { alpha: r, plates: None, open_sides: 0 }, thickness: 2.0 * r, residual_aperture: 1.3e-6, pore_model: PoreModel::Merged };
+        let np = NetworkParams {
+            mesh: MeshParams { alpha: r, plates: None, open_sides: 0 },
+            thickness: 2.0 * r,
+            residual_aperture: 1.3e-6,
+            pore_model: PoreModel::Merged,
+        };
         let net = build_network(&pk.packing(), &np).unwrap();
         let n = pk.x.len();
         // expansion about the centre plus a rigid translation

@@ -198,7 +198,8 @@ pub fn build_mesh(p: &Packing, mp: &MeshParams) -> Result<Mesh, String> {
     let (tri, tri_nbr, tri_constraint) = canonical_triangles(&raw, p.pairs, &v.plate, n32);
     drop(raw);
     let Vertices { vx, vy, vr, plate, bbox, .. } = v;
-    let mut mesh = Mesh { n_particles: n32, plate_vertices: plate, vx, vy, vr, tri, tri_nbr, tri_constraint, bbox, skipped_contacts: skipped, ..Default::default() };
+    let mut mesh =
+        Mesh { n_particles: n32, plate_vertices: plate, vx, vy, vr, tri, tri_nbr, tri_constraint, bbox, skipped_contacts: skipped, ..Default::default() };
     mesh.tri_kept = exterior_flood(&mesh, mp.alpha);
     Ok(mesh)
 }
@@ -224,7 +225,14 @@ fn vertices(p: &Packing, mp: &MeshParams) -> Vertices {
         bbox[2] = bbox[2].min(p.y[i] - p.r[i]);
         bbox[3] = bbox[3].max(p.y[i] + p.r[i]);
     }
-    let mut v = Vertices { vx: p.x.to_vec(), vy: p.y.to_vec(), vr: p.r.to_vec(), constraints: p.pairs.iter().map(|&[i, j]| [i as usize, j as usize]).collect(), plate: PlateVertices::default(), bbox };
+    let mut v = Vertices {
+        vx: p.x.to_vec(),
+        vy: p.y.to_vec(),
+        vr: p.r.to_vec(),
+        constraints: p.pairs.iter().map(|&[i, j]| [i as usize, j as usize]).collect(),
+        plate: PlateVertices::default(),
+        bbox,
+    };
     if let Some(pl) = mp.plates {
         v.bbox[2] = pl[0];
         v.bbox[3] = pl[1];
@@ -272,7 +280,13 @@ fn triangulate(v: &Vertices, n: usize) -> Result<(Vec<RawFace>, Vec<[u32; 2]>), 
                 if o.is_outer() { NONE } else { o.fix().index() as u32 - 1 }
             });
             let con: [bool; 3] = std::array::from_fn(|k| cdt.is_constraint_edge(e[k].as_undirected().fix()));
-            let s = if t[0] < t[1] && t[0] < t[2] { 0 } else if t[1] < t[2] { 1 } else { 2 };
+            let s = if t[0] < t[1] && t[0] < t[2] {
+                0
+            } else if t[1] < t[2] {
+                1
+            } else {
+                2
+            };
             let rot = |a: [u32; 3]| [a[s], a[(s + 1) % 3], a[(s + 2) % 3]];
             (rot(t), rot(nb), [con[s], con[(s + 1) % 3], con[(s + 2) % 3]])
         })

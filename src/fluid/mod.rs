@@ -106,12 +106,12 @@ pub(crate) fn map_into<T: Send, F: Fn(usize) -> T + Sync + Send>(out: &mut Vec<T
 }
 
 pub use eos::Eos;
-pub use forces::{fluid_forces, volume_rates, FluidForces};
-pub use mesh::{build_mesh, Mesh, MeshParams, Packing};
-pub use network::{build_network, network_from_mesh, update_geometry, Network, NetworkParams, PoreModel, CHANNEL_S2S, CHANNEL_T2T};
-pub use permeability::{calibrate_w0, permeability, FlowAxis, PermeabilityResult};
+pub use forces::{FluidForces, fluid_forces, volume_rates};
+pub use mesh::{Mesh, MeshParams, Packing, build_mesh};
+pub use network::{CHANNEL_S2S, CHANNEL_T2T, Network, NetworkParams, PoreModel, build_network, network_from_mesh, update_geometry};
+pub use params::{Boundary, Distribution, FluidParams, Inflow, Phases};
+pub use permeability::{FlowAxis, PermeabilityResult, calibrate_w0, permeability};
 pub use pressure::{LinearSolver, SolveInfo, SpdSolver};
 pub use remesh::{transfer, transfer_weights};
-pub use params::{Boundary, Distribution, FluidParams, Inflow, Phases};
 pub use state::FluidState;
 pub use step::{StepInfo, StepScratch};

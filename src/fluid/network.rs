@@ -15,6 +15,7 @@
 //!   R(x, y) = (y, -x); a wall (owner, cell) sums its corner arcs (a plate sums its plate edges);
 //! - edge piece from Q_ab to Q_ba (a "sweep"): it moves with the linear interpolation of its
 //!   end vertices' velocities, s = t R(Q_ba - Q_ab), weight of b: w = (r_a + d - r_b) / (2 d).
+//!
 //! Force on owner o: sum over its walls (p_c - p0) a. Volume rate (Reynolds transport, exact
 //! for the current geometry): dV_c/dt = sum over the cell's walls a . v_owner + sum over its
 //! boundary sweeps s . ((1 - w) v_a + w v_b). Sweeps inside a cell cancel and are not stored.
@@ -24,7 +25,9 @@
 //! members and sweeps in triangle order; every floating-point sum runs serially in that order.
 
 use super::geom;
-use super::mesh::{fluid_area, self, Mesh, MeshParams, Packing, BOUNDARY_PLATE_BOTTOM, BOUNDARY_PLATE_TOP, BOUNDARY_RESERVOIR, EDGE_FREE, EDGE_OTHER, EDGE_PLATE_CONTACT, NONE};
+use super::mesh::{
+    self, BOUNDARY_PLATE_BOTTOM, BOUNDARY_PLATE_TOP, BOUNDARY_RESERVOIR, EDGE_FREE, EDGE_OTHER, EDGE_PLATE_CONTACT, Mesh, MeshParams, NONE, Packing, fluid_area,
+};
 use rayon::prelude::*;
 
 /// Channel kinds (`channel_kind`).
@@ -239,26 +242,74 @@ impl Network {
         let ns = self.sweep_item.len();
         let nsw = self.wall_sweep.len();
         let nv = n + self.plate_vertex_plate.len();
-        let csr = |s: &[u32], rows: usize, len: usize| s.len() == rows + 1 && s.windows(2).all(|w| w[0] <= w[1]) && s.last().is_some_and(|&e| e as usize == len) && s[0] == 0;
+        let csr = |s: &[u32], rows: usize, len: usize| {
+            s.len() == rows + 1 && s.windows(2).all(|w| w[0] <= w[1]) && s.last().is_some_and(|&e| e as usize == len) && s[0] == 0
+        };
         let checks = [
             (self.n_particles as usize == n, "particle count"),
             ([self.cell_centroid_x.len(), self.cell_centroid_y.len(), self.cell_boundary.len()].iter().all(|&l| l == nc), "cell arrays"),
-            ([self.channel_width.len(), self.channel_length.len(), self.channel_conductance.len(), self.channel_kind.len(), self.channel_contact.len(), self.channel_opening.len(), self.channel_vertices.len()].iter().all(|&l| l == nch), "channel arrays"),
+            (
+                [
+                    self.channel_width.len(),
+                    self.channel_length.len(),
+                    self.channel_conductance.len(),
+                    self.channel_kind.len(),
+                    self.channel_contact.len(),
+                    self.channel_opening.len(),
+                    self.channel_vertices.len(),
+                ]
+                .iter()
+                .all(|&l| l == nch),
+                "channel arrays",
+            ),
             (self.channel_cells.iter().all(|c| (c[0] as usize) < nc && (c[1] as usize) < nc), "channel cells"),
             (self.channel_vertices.iter().all(|v| v.iter().all(|&q| (q as usize) < nv)), "channel vertices"),
-            (self.s2s_by_pair.iter().all(|&c| (c as usize) < nch && self.channel_kind[c as usize] == CHANNEL_S2S && self.channel_vertices[c as usize].iter().all(|&q| (q as usize) < n)), "S2S index"),
+            (
+                self.s2s_by_pair.iter().all(|&c| {
+                    (c as usize) < nch && self.channel_kind[c as usize] == CHANNEL_S2S && self.channel_vertices[c as usize].iter().all(|&q| (q as usize) < n)
+                }),
+                "S2S index",
+            ),
             (self.s2s_by_pair.windows(2).all(|w| (self.channel_vertices[w[0] as usize], w[0]) < (self.channel_vertices[w[1] as usize], w[1])), "S2S order"),
             ([self.plate_vertex_particle.len(), self.plate_vertex_x.len()].iter().all(|&l| l == self.plate_vertex_plate.len()), "plate vertices"),
             (self.plate_vertex_plate.iter().all(|&p| p < 2) && self.plate_vertex_particle.iter().all(|&q| q == NONE || (q as usize) < n), "plate vertex refs"),
             ([self.tri_cell.len(), self.tri_area0.len(), self.tri_fluid_area.len()].iter().all(|&l| l == nt), "triangle arrays"),
             (self.tri_vertex.iter().all(|v| v.iter().all(|&q| (q as usize) < nv)) && self.tri_cell.iter().all(|&c| (c as usize) < nc), "triangle refs"),
-            ([self.wall_cell.len(), self.wall_ax.len(), self.wall_ay.len(), self.wall_rx.len(), self.wall_ry.len(), self.cell_wall_owner.len(), self.cell_wall.len()].iter().all(|&l| l == nw), "wall arrays"),
+            (
+                [
+                    self.wall_cell.len(),
+                    self.wall_ax.len(),
+                    self.wall_ay.len(),
+                    self.wall_rx.len(),
+                    self.wall_ry.len(),
+                    self.cell_wall_owner.len(),
+                    self.cell_wall.len(),
+                ]
+                .iter()
+                .all(|&l| l == nw),
+                "wall arrays",
+            ),
             (self.cell_wall_owner.iter().all(|&o| (o as usize) <= n + 1), "wall owners"),
             (self.wall_owner.iter().all(|&o| (o as usize) <= n + 1) && self.wall_cell.iter().all(|&c| (c as usize) < nc), "wall refs"),
-            (csr(&self.wall_owner_start, n + 2, nw) && csr(&self.cell_wall_start, nc, self.cell_wall.len()) && self.cell_wall.iter().all(|&w| (w as usize) < nw), "wall lists"),
+            (
+                csr(&self.wall_owner_start, n + 2, nw)
+                    && csr(&self.cell_wall_start, nc, self.cell_wall.len())
+                    && self.cell_wall.iter().all(|&w| (w as usize) < nw),
+                "wall lists",
+            ),
             (csr(&self.wall_member_start, nw, self.wall_member.len()) && self.wall_member.iter().all(|&m| (m as usize) < 3 * nt), "wall members"),
-            (self.sweep_item.iter().all(|&m| (m as usize) < 3 * nt) && csr(&self.wall_sweep_start, nw, nsw) && self.wall_sweep.iter().all(|&c| ((c / 8) as usize) < ns && c % 4 != 0), "sweeps"),
-            ([self.edge_barrier.len(), self.edge_gap0.len()].iter().all(|&l| l == self.edge_pairs.len()) && self.edge_pairs.iter().all(|p| p[0] < p[1] && (p[1] as usize) < n) && self.edge_pairs.windows(2).all(|w| w[0] < w[1]), "edges"),
+            (
+                self.sweep_item.iter().all(|&m| (m as usize) < 3 * nt)
+                    && csr(&self.wall_sweep_start, nw, nsw)
+                    && self.wall_sweep.iter().all(|&c| ((c / 8) as usize) < ns && c % 4 != 0),
+                "sweeps",
+            ),
+            (
+                [self.edge_barrier.len(), self.edge_gap0.len()].iter().all(|&l| l == self.edge_pairs.len())
+                    && self.edge_pairs.iter().all(|p| p[0] < p[1] && (p[1] as usize) < n)
+                    && self.edge_pairs.windows(2).all(|w| w[0] < w[1]),
+                "edges",
+            ),
         ];
         match checks.iter().find(|c| !c.0) {
             Some((_, what)) => Err(format!("the fluid network is inconsistent ({what})")),

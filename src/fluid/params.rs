@@ -137,4 +137,3 @@ impl FluidParams {
         self.boundary == Boundary::Drained && cell_boundary & self.drained_faces != 0
     }
 }
-

@@ -249,9 +249,9 @@ pub fn calibrate_w0(net: &mut Network, target: f64, axis: FlowAxis, solver: &mut
 
 #[cfg(test)]
 mod tests {
-    use super::super::network::{build_network, NetworkParams, PoreModel, CHANNEL_S2S};
-    use super::super::testutil::*;
     use super::super::MeshParams;
+    use super::super::network::{CHANNEL_S2S, NetworkParams, PoreModel, build_network};
+    use super::super::testutil::*;
     use super::*;
 
     fn np(p: &TestPacking, model: PoreModel, w0: f64, open: u32) -> NetworkParams {

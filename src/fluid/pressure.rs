@@ -21,7 +21,7 @@
 
 use super::network::{CellChannels, Network};
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, LltRef, SymbolicCholesky};
+use faer::sparse::linalg::cholesky::{LltRef, SymbolicCholesky, factorize_symbolic_cholesky};
 use faer::sparse::{Argsort, Pair, SparseColMat, SymbolicSparseColMat};
 use faer::{Conj, MatMut, Par, Side};
 use rayon::prelude::*;
@@ -213,6 +213,11 @@ impl Blocks {
         self.start.len().saturating_sub(1)
     }
 
+    /// True when there is no multi-member block.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     /// Dense Cholesky factors of the blocks of A (diag, vals in the row pattern) into `fac`;
     /// a block that is not positive definite keeps the identity (Jacobi on it).
     fn factor(&self, diag: &[f64], vals: &[f64], fac: &mut Vec<f64>) {
@@ -293,7 +298,8 @@ impl Blocks {
             }
             y
         };
-        let sols: Vec<Vec<f64>> = if super::parallel(self.members.len()) { (0..self.len()).into_par_iter().map(solve).collect() } else { (0..self.len()).map(solve).collect() };
+        let sols: Vec<Vec<f64>> =
+            if super::parallel(self.members.len()) { (0..self.len()).into_par_iter().map(solve).collect() } else { (0..self.len()).map(solve).collect() };
         for (k, y) in sols.into_iter().enumerate() {
             for (q, &i) in self.members[self.start[k] as usize..self.start[k + 1] as usize].iter().enumerate() {
                 z[i as usize] = y[q];
@@ -546,7 +552,7 @@ impl SpdSolver {
     fn solve_cg(&mut self, a: SpdRows, b: &[f64], x: &mut [f64], tol: f64, max_iter: u32) -> SolveInfo {
         let n = a.diag.len();
         let SpdRows { start, col, vals, diag, blocks } = a;
-        let blocks = blocks.filter(|b| b.len() > 0);
+        let blocks = blocks.filter(|b| !b.is_empty());
         let w = &mut self.work;
         super::map_into(&mut w.dinv, n, |i| 1.0 / diag[i]);
         if let Some(bk) = blocks {

@@ -21,8 +21,8 @@
 //! parallel, collected in order; entries stably sorted by (old cell, new cell), summed serially.
 
 use super::geom;
-use super::network::Network;
 use super::mesh::NONE;
+use super::network::Network;
 use rayon::prelude::*;
 
 /// Vertex key independent of the vertex numbering: a particle centre, a plate projection of
@@ -152,7 +152,8 @@ pub struct Moved {
 /// with no weight at all leaves (drained) or goes to the new cell nearest to it (sealed).
 pub fn transfer(old: &Network, new: &Network, weights: &[(u32, u32, f64)], fields: &[&[f64]], volume: &[f64], flag: &[u32], drained: bool) -> Moved {
     let nnew = new.n_cells();
-    let mut m = Moved { fields: fields.iter().map(|_| vec![0.0; nnew]).collect(), volume: vec![0.0; nnew], flags: vec![0; nnew], left: vec![0.0; fields.len()] };
+    let mut m =
+        Moved { fields: fields.iter().map(|_| vec![0.0; nnew]).collect(), volume: vec![0.0; nnew], flags: vec![0; nnew], left: vec![0.0; fields.len()] };
     let nold = old.n_cells();
     let start = crate::csr::starts(nold, weights.iter().map(|w| w.0 as usize));
     for oc in 0..nold {
@@ -253,7 +254,10 @@ pub fn topology_changed(net: &Network, c: &Contacts, x: &[f64], y: &[f64], r: &[
             e += 1;
             k += 1;
         } else if ke < ki {
-            if net.edge_barrier[e] == 1 && { let p = net.edge_pairs[e]; gap(p[0], p[1]) > distance } {
+            if net.edge_barrier[e] == 1 && {
+                let p = net.edge_pairs[e];
+                gap(p[0], p[1]) > distance
+            } {
                 return true;
             }
             e += 1;

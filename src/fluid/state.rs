@@ -130,12 +130,12 @@ impl FluidState {
 
     /// True when the next `step` runs the flow exchange.
     pub fn exchanges_next(&self, fp: &FluidParams) -> bool {
-        (self.steps + 1) % fp.flow_interval.max(1) as u64 == 0
+        (self.steps + 1).is_multiple_of(fp.flow_interval.max(1) as u64)
     }
 
     /// True when this fluid step checks the remesh criterion (and updates the geometry).
     pub fn checks_next(&self, fp: &FluidParams) -> bool {
-        (self.steps + 1) % fp.remesh_check_interval.max(1) as u64 == 0
+        (self.steps + 1).is_multiple_of(fp.remesh_check_interval.max(1) as u64)
     }
 
     /// Remesh criterion, a pure function of the state (see `remesh`): the broken-bond level
@@ -143,11 +143,21 @@ impl FluidState {
     /// T2T widths were brought to the current positions, a triangle collapsed or the contacts
     /// no longer match the mesh by more than `distance` (m).
     #[allow(clippy::too_many_arguments)]
-    pub fn needs_remesh(&mut self, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2], contacts: &remesh::Contacts, distance: f64, broken_now: u64, fp: &FluidParams) -> bool {
+    pub fn needs_remesh(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        r: &[f64],
+        plates: [f64; 2],
+        contacts: &remesh::Contacts,
+        distance: f64,
+        broken_now: u64,
+        fp: &FluidParams,
+    ) -> bool {
         if broken_now != self.broken_ref || x.len() != self.network.n_particles as usize {
             return true;
         }
-        if fp.remesh_every > 0 && (self.steps + 1) % fp.remesh_every as u64 == 0 {
+        if fp.remesh_every > 0 && (self.steps + 1).is_multiple_of(fp.remesh_every as u64) {
             return true;
         }
         if !self.checks_next(fp) {
@@ -214,13 +224,13 @@ impl FluidState {
 
 #[cfg(test)]
 mod tests {
-    use super::super::network::{build_network, NetworkParams, PoreModel};
+    use super::super::MeshParams;
     use super::super::eos::Eos;
+    use super::super::network::{NetworkParams, PoreModel, build_network};
     use super::super::params::Boundary;
     use super::super::pressure::LinearSolver;
     use super::super::step::StepScratch;
     use super::super::testutil::*;
-    use super::super::MeshParams;
     use super::*;
 
     fn np(p: &TestPacking, model: PoreModel) -> NetworkParams {

@@ -21,8 +21,8 @@
 
 use super::eos::Eos;
 use super::forces;
-use super::params::{drained_content, FluidParams, Phases};
-use super::pressure::{self, SpdSolver, Structure, System, CHUNK};
+use super::params::{FluidParams, Phases, drained_content};
+use super::pressure::{self, CHUNK, SpdSolver, Structure, System};
 use super::state::FluidState;
 use super::transport::{self, TransportWork};
 use rayon::prelude::*;
@@ -71,7 +71,15 @@ const RESERVOIR: u8 = 2;
 /// PORE, DRAINED or RESERVOIR for every cell of the network.
 fn cell_kinds(net: &super::network::Network, fp: &FluidParams) -> Vec<u8> {
     (0..net.n_cells())
-        .map(|c| if net.is_reservoir(c) { RESERVOIR } else if fp.drains(net.cell_boundary[c]) { DRAINED } else { PORE })
+        .map(|c| {
+            if net.is_reservoir(c) {
+                RESERVOIR
+            } else if fp.drains(net.cell_boundary[c]) {
+                DRAINED
+            } else {
+                PORE
+            }
+        })
         .collect()
 }
 
@@ -148,7 +156,8 @@ impl FluidState {
                 let veff = v[q].max(floor[c]);
                 if kind[c] == DRAINED {
                     let (w0, a0) = (mw[q], ma[q]);
-                    let (w1, a1) = if fp.phases == Phases::Water { (veff * e.rho_w(e.p0), 0.0) } else { drained_content(&e, w0.max(0.0), a0.max(0.0), veff, fp.inflow) };
+                    let (w1, a1) =
+                        if fp.phases == Phases::Water { (veff * e.rho_w(e.p0), 0.0) } else { drained_content(&e, w0.max(0.0), a0.max(0.0), veff, fp.inflow) };
                     s[3] += w1 - w0;
                     s[4] += a1 - a0;
                     mw[q] = w1;
@@ -247,7 +256,17 @@ impl FluidState {
 /// flow at the pressures `p` (Pa), the upwind cell's mobility `coef[c][1]` (1/(Pa s)) and mix
 /// density. One value per channel, in channel order.
 #[allow(clippy::too_many_arguments)]
-fn inertial_conductances(net: &super::network::Network, e: &Eos, k: f64, coef: &[[f64; 2]], wm: &[f64], am: &[f64], veff: &[f64], p: &[f64], out: &mut Vec<f64>) {
+fn inertial_conductances(
+    net: &super::network::Network,
+    e: &Eos,
+    k: f64,
+    coef: &[[f64; 2]],
+    wm: &[f64],
+    am: &[f64],
+    veff: &[f64],
+    p: &[f64],
+    out: &mut Vec<f64>,
+) {
     super::map_into(out, net.n_channels(), |q| {
         let g = net.channel_conductance[q];
         let (w, l) = (net.channel_width[q], net.channel_length[q]);

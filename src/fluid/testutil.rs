@@ -135,7 +135,8 @@ pub fn hex_packing(w: f64, h: f64, a: f64, rmin: f64, rmax: f64, jitter: f64, fa
             if g == u32::MAX {
                 continue;
             }
-            let nbrs: [(i64, i64); 6] = if j % 2 == 0 { [(1, 0), (-1, 0), (0, 1), (-1, 1), (0, -1), (-1, -1)] } else { [(1, 0), (-1, 0), (0, 1), (1, 1), (0, -1), (1, -1)] };
+            let nbrs: [(i64, i64); 6] =
+                if j % 2 == 0 { [(1, 0), (-1, 0), (0, 1), (-1, 1), (0, -1), (-1, -1)] } else { [(1, 0), (-1, 0), (0, 1), (1, 1), (0, -1), (1, -1)] };
             for (oi, oj) in nbrs {
                 let (ii, jj) = (i as i64 + oi, j as i64 + oj);
                 if ii < 0 || jj < 0 || ii >= nx as i64 || jj >= ny as i64 {

@@ -51,7 +51,18 @@ pub struct TransportWork {
 /// (see the module header); returns the mass that entered from fixed cells, or None (then use
 /// the implicit sweep).
 #[allow(clippy::too_many_arguments)]
-fn explicit(net: &Network, g: &[f64], cells: &CellChannels, p: &[f64], v_eff: &[f64], fixed: &[bool], m: &mut Vec<f64>, mu: f64, h: f64, next: &mut Vec<f64>) -> Option<f64> {
+fn explicit(
+    net: &Network,
+    g: &[f64],
+    cells: &CellChannels,
+    p: &[f64],
+    v_eff: &[f64],
+    fixed: &[bool],
+    m: &mut Vec<f64>,
+    mu: f64,
+    h: f64,
+    next: &mut Vec<f64>,
+) -> Option<f64> {
     let nc = net.n_cells();
     let loss = |c: usize| -> f64 {
         if fixed[c] || m[c] <= 0.0 {
@@ -168,7 +179,17 @@ fn flow_graph(net: &Network, g: &[f64], p: &[f64], w: &mut TransportWork) -> boo
 /// with the pressures `p` (Pa), effective volumes `v_eff` (m^3); `fixed` cells keep their
 /// content. Returns per phase the mass (kg) that entered from fixed cells (net).
 #[allow(clippy::too_many_arguments)]
-pub fn advect(net: &Network, cells: &CellChannels, p: &[f64], v_eff: &[f64], fixed: &[bool], masses: &mut [&mut Vec<f64>], mu: &[f64], h: f64, w: &mut TransportWork) -> [f64; 2] {
+pub fn advect(
+    net: &Network,
+    cells: &CellChannels,
+    p: &[f64],
+    v_eff: &[f64],
+    fixed: &[bool],
+    masses: &mut [&mut Vec<f64>],
+    mu: &[f64],
+    h: f64,
+    w: &mut TransportWork,
+) -> [f64; 2] {
     advect_with(net, &net.channel_conductance, cells, p, v_eff, fixed, masses, mu, h, w)
 }
 
@@ -176,7 +197,18 @@ pub fn advect(net: &Network, cells: &CellChannels, p: &[f64], v_eff: &[f64], fix
 /// cubic-law ones (the same ones the pressure solve used).
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
-pub fn advect_with(net: &Network, g: &[f64], cells: &CellChannels, p: &[f64], v_eff: &[f64], fixed: &[bool], masses: &mut [&mut Vec<f64>], mu: &[f64], h: f64, w: &mut TransportWork) -> [f64; 2] {
+pub fn advect_with(
+    net: &Network,
+    g: &[f64],
+    cells: &CellChannels,
+    p: &[f64],
+    v_eff: &[f64],
+    fixed: &[bool],
+    masses: &mut [&mut Vec<f64>],
+    mu: &[f64],
+    h: f64,
+    w: &mut TransportWork,
+) -> [f64; 2] {
     let mut inflow = [0.0; 2];
     let mut done = [false; 2];
     for (ph, m) in masses.iter_mut().enumerate() {
@@ -242,9 +274,9 @@ pub fn advect_with(net: &Network, g: &[f64], cells: &CellChannels, p: &[f64], v_
 
 #[cfg(test)]
 mod tests {
-    use super::super::network::{build_network, NetworkParams, PoreModel};
-    use super::super::testutil::*;
     use super::super::MeshParams;
+    use super::super::network::{NetworkParams, PoreModel, build_network};
+    use super::super::testutil::*;
     use super::*;
 
     #[test]
@@ -252,7 +284,12 @@ mod tests {
         // a 2 x 4 square lattice: three pores in a column joined by two slits; pressures fall
         // from the bottom pore to the top one
         let p = square_lattice(2, 4, 0.2e-3);
-        let np = NetworkParams { mesh: MeshParams { alpha: 0.2e-3, plates: None, open_sides: 0 }, thickness: 0.4e-3, residual_aperture: 1.3e-6, pore_model: PoreModel::Merged };
+        let np = NetworkParams {
+            mesh: MeshParams { alpha: 0.2e-3, plates: None, open_sides: 0 },
+            thickness: 0.4e-3,
+            residual_aperture: 1.3e-6,
+            pore_model: PoreModel::Merged,
+        };
         let net = build_network(&p.packing(), &np).unwrap();
         let cells = CellChannels::of(&net);
         assert_eq!(net.n_cells(), 3);

@@ -38,7 +38,16 @@ pub fn render(rows: &[CurveRow], fluid: bool) -> String {
     for r in rows {
         s.push_str(&format!(
             "{},{:e},{:e},{:e},{:e},{:e},{},{},{},{:e}",
-            r.step, r.time_s, r.strain, r.stress_mpa, r.stress_top_mpa, r.stress_bottom_mpa, r.broken_itz, r.broken_mortar, r.broken_aggregate, r.kinetic_energy_j
+            r.step,
+            r.time_s,
+            r.strain,
+            r.stress_mpa,
+            r.stress_top_mpa,
+            r.stress_bottom_mpa,
+            r.broken_itz,
+            r.broken_mortar,
+            r.broken_aggregate,
+            r.kinetic_energy_j
         ));
         if let Some(f) = r.fluid {
             for v in f {
@@ -110,10 +119,7 @@ pub fn toe_strain(rows: &[CurveRow]) -> Option<f64> {
 
 /// (peak stress MPa, eps_10, eps_40) of the balanced rows, with eps_40 > eps_10.
 fn chord(rows: &[CurveRow]) -> Option<(f64, f64, f64)> {
-    let rows: Vec<&CurveRow> = rows
-        .iter()
-        .filter(|r| r.stress_bottom_mpa >= 0.5 * r.stress_top_mpa && r.stress_top_mpa >= 0.5 * r.stress_bottom_mpa)
-        .collect();
+    let rows: Vec<&CurveRow> = rows.iter().filter(|r| r.stress_bottom_mpa >= 0.5 * r.stress_top_mpa && r.stress_top_mpa >= 0.5 * r.stress_bottom_mpa).collect();
     let ipk = (0..rows.len()).max_by(|&a, &b| rows[a].stress_mpa.total_cmp(&rows[b].stress_mpa).then(b.cmp(&a)))?;
     let peak = rows[ipk].stress_mpa;
     // strain where the stress first reaches `level` before the peak (interpolated)

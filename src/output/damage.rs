@@ -1,7 +1,7 @@
 //! Damage analysis of a run: when each bond class started to fail, how many aggregates
 //! fractured, and how damaged the specimen was at the peak.
 
-use crate::dem::loading::{displacement_at, LoadingParams};
+use crate::dem::loading::{LoadingParams, displacement_at};
 use crate::state::{BondClass, State};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -50,10 +50,8 @@ pub fn analyse(s: &State, l: &LoadingParams) -> Damage {
     ids.sort_unstable();
     ids.dedup();
     if !ids.is_empty() {
-        let mut fractured: Vec<u32> = (0..b.len())
-            .filter(|&e| b.class[e] == BondClass::Aggregate as u32)
-            .map(|e| s.particles.aggregate[b.i[e] as usize])
-            .collect();
+        let mut fractured: Vec<u32> =
+            (0..b.len()).filter(|&e| b.class[e] == BondClass::Aggregate as u32).map(|e| s.particles.aggregate[b.i[e] as usize]).collect();
         fractured.sort_unstable();
         fractured.dedup();
         d.aggregates_fractured_fraction = fractured.len() as f64 / ids.len() as f64;

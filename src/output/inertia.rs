@@ -74,17 +74,25 @@ mod tests {
     use super::*;
 
     fn row(step: u64, top: f64, bottom: f64, ke: f64, w: f64) -> CurveRow {
-        CurveRow { step, stress_mpa: 0.5 * (top + bottom), stress_top_mpa: top, stress_bottom_mpa: bottom, kinetic_energy_j: ke, plate_work_j: w, ..Default::default() }
+        CurveRow {
+            step,
+            stress_mpa: 0.5 * (top + bottom),
+            stress_top_mpa: top,
+            stress_bottom_mpa: bottom,
+            kinetic_energy_j: ke,
+            plate_work_j: w,
+            ..Default::default()
+        }
     }
 
     #[test]
     fn window_starts_at_half_the_peak_and_ends_at_it() {
         let rows = vec![
             row(0, 0.0, 0.0, 0.0, 0.0),
-            row(10, 2.0, 0.0, 0.5, 1.0),   // start-up transient, outside the window
-            row(20, 5.5, 4.5, 0.3, 10.0),  // half the peak: in
+            row(10, 2.0, 0.0, 0.5, 1.0),    // start-up transient, outside the window
+            row(20, 5.5, 4.5, 0.3, 10.0),   // half the peak: in
             row(30, 10.0, 10.0, 0.2, 20.0), // the peak
-            row(40, 3.0, 9.0, 9.0, 30.0),  // post-peak, outside
+            row(40, 3.0, 9.0, 9.0, 30.0),   // post-peak, outside
         ];
         let m = measure(&rows, 10.0, 30).unwrap();
         assert_eq!(m.imbalance, 1.0 / 15.0);

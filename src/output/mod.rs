@@ -11,6 +11,4 @@ pub mod summary;
 pub mod ticks;
 pub mod vtk;
 
-
 pub use crate::files::{atomic_write, write_atomic};
-

@@ -105,13 +105,13 @@ pub fn write_frame(dir: &Path, s: &State, normal: &[f64], entries: &mut Vec<(f64
     }
     entries.retain(|e| e.1 < step);
     entries.push((s.counters.time, step));
-    let collections: &[(&str, &str)] =
-        if wet { &[("particles.pvd", "particles"), ("bonds.pvd", "bonds"), ("cells.pvd", "cells")] } else { &[("particles.pvd", "particles"), ("bonds.pvd", "bonds")] };
+    let collections: &[(&str, &str)] = if wet {
+        &[("particles.pvd", "particles"), ("bonds.pvd", "bonds"), ("cells.pvd", "cells")]
+    } else {
+        &[("particles.pvd", "particles"), ("bonds.pvd", "bonds")]
+    };
     for &(name, prefix) in collections {
-        let list: Vec<PvdEntry> = entries
-            .iter()
-            .map(|&(t, st)| PvdEntry { time: t, file: format!("vtk/{prefix}_{st:09}.vtu"), part: 0 })
-            .collect();
+        let list: Vec<PvdEntry> = entries.iter().map(|&(t, st)| PvdEntry { time: t, file: format!("vtk/{prefix}_{st:09}.vtu"), part: 0 }).collect();
         let path = dir.join(name);
         vtk::write_pvd(&path, &list).map_err(|e| io(&path, e))?;
     }

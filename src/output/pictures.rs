@@ -4,7 +4,7 @@
 
 use super::curve::CurveRow;
 use super::plot::{self, Marker, PlotSpec, Series, Style};
-use super::raster::{colormap, diverging, fit_size, line_height, text_width, Canvas, Rgb, View};
+use super::raster::{Canvas, Rgb, View, colormap, diverging, fit_size, line_height, text_width};
 use crate::error::{Error, Result};
 use crate::scene::Scene;
 use crate::specimen::Specimen;
@@ -292,38 +292,18 @@ pub fn displacement_picture(path: &Path, s: &State) -> Result<()> {
         let (px, py) = v.to_px(p.x0[k], p.y0[k]);
         c.fill_circle(px, py, v.len_px(p.radius[k]), colormap((d[k] / dmax).min(1.0)));
     }
-    c.colorbar(
-        colorbar_rect(h - footer, 150, 600),
-        (0.0, dmax * 1e3),
-        "displacement magnitude [mm] (scale to the 99th percentile)",
-        CAPTION_PX,
-        colormap,
-    );
+    c.colorbar(colorbar_rect(h - footer, 150, 600), (0.0, dmax * 1e3), "displacement magnitude [mm] (scale to the 99th percentile)", CAPTION_PX, colormap);
     save(&c, path)
 }
 
 /// All end-of-run pictures.
-pub fn run_pictures(
-    root: &Path,
-    scene: &Scene,
-    s: &State,
-    curve: &[CurveRow],
-    peak: Option<&(u64, Vec<f64>, Vec<f64>)>,
-) -> Result<()> {
+pub fn run_pictures(root: &Path, scene: &Scene, s: &State, curve: &[CurveRow], peak: Option<&(u64, Vec<f64>, Vec<f64>)>) -> Result<()> {
     let mag = scene.output.crack_magnification;
     let c = &s.counters;
     let reported = (c.peak_step > 0).then_some((c.strain_at_peak, c.peak_stress * 1e-6));
     stress_strain_picture(&root.join("stress_strain.png"), &scene.name, curve, reported)?;
     if let Some((step, x, y)) = peak {
-        crack_picture(
-            &root.join("cracks_peak.png"),
-            &format!("{}: cracks at the peak (step {step})", scene.name),
-            s,
-            x,
-            y,
-            *step,
-            mag,
-        )?;
+        crack_picture(&root.join("cracks_peak.png"), &format!("{}: cracks at the peak (step {step})", scene.name), s, x, y, *step, mag)?;
     }
     crack_picture(
         &root.join("cracks_final.png"),
@@ -366,13 +346,7 @@ pub fn pressure_picture(path: &Path, s: &State) -> Result<()> {
         let (px, py) = v.to_px(p.x[k], p.y[k]);
         c.circle(px, py, v.len_px(p.radius[k]), [200, 200, 200], 1.0);
     }
-    c.colorbar(
-        colorbar_rect(top, 150, 600),
-        (-amax * 1e-6, amax * 1e-6),
-        "gauge pore pressure p - p0 [MPa]",
-        CAPTION_PX,
-        |t| diverging(2.0 * t - 1.0),
-    );
+    c.colorbar(colorbar_rect(top, 150, 600), (-amax * 1e-6, amax * 1e-6), "gauge pore pressure p - p0 [MPa]", CAPTION_PX, |t| diverging(2.0 * t - 1.0));
     save(&c, path)
 }
 
@@ -430,8 +404,7 @@ mod tests {
         assert!(!blank_columns(&c, MARGIN, PIC_W / 2), "the caption is drawn");
         assert!(blank_columns(&c, PIC_W - MARGIN, PIC_W), "nothing in the right margin");
         let mut c = Canvas::new(PIC_W, 120, WHITE);
-        let entries: Vec<(Swatch, String)> =
-            (0..6).map(|k| (Swatch::Line(CLASS_COLORS[k % 3]), format!("entry number {k} of a long legend"))).collect();
+        let entries: Vec<(Swatch, String)> = (0..6).map(|k| (Swatch::Line(CLASS_COLORS[k % 3]), format!("entry number {k} of a long legend"))).collect();
         legend_row(&mut c, 10, &entries);
         assert!(!blank_columns(&c, MARGIN, PIC_W / 2));
         assert!(blank_columns(&c, PIC_W - MARGIN + 2, PIC_W), "legend inside the picture");

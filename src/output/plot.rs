@@ -7,8 +7,8 @@
 
 use super::raster::{BLACK, Canvas, FONT_FAMILY, LIGHT_GREY, Rgb, WHITE, clip_segment};
 use super::raster::{fit_size, line_height, register_plot_font, text_width};
-pub use super::ticks::{format_decade, format_ticks, log_ticks, nice_step, nice_ticks, Ticks};
 use super::ticks::pow10;
+pub use super::ticks::{Ticks, format_decade, format_ticks, log_ticks, nice_step, nice_ticks};
 
 /// How a series is drawn.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -52,16 +52,7 @@ pub struct PlotSpec {
 }
 
 /// Distinct series colours (Tableau 10).
-pub const PALETTE: [Rgb; 8] = [
-    [31, 119, 180],
-    [255, 127, 14],
-    [44, 160, 44],
-    [214, 39, 40],
-    [148, 103, 189],
-    [140, 86, 75],
-    [227, 119, 194],
-    [127, 127, 127],
-];
+pub const PALETTE: [Rgb; 8] = [[31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189], [140, 86, 75], [227, 119, 194], [127, 127, 127]];
 
 /// Marker circle colour.
 const MARKER_COLOR: Rgb = [200, 0, 0];
@@ -86,18 +77,8 @@ pub fn side_by_side(a: &PlotSpec, b: &PlotSpec, width: u32, height: u32) -> Canv
 /// Data range of the usable points and markers, with the plot's rules: y includes 0 when
 /// asked, 3 % headroom (an extreme at exactly 0 stays the limit), defaults when empty.
 fn data_range(spec: &PlotSpec) -> (f64, f64, f64, f64) {
-    let pts = spec
-        .series
-        .iter()
-        .flat_map(|s| s.points.iter().copied())
-        .chain(spec.markers.iter().map(|m| (m.x, m.y)))
-        .filter(|&p| usable(spec, p));
-    let (mut xmin, mut xmax, mut ymin, mut ymax) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
+    let pts = spec.series.iter().flat_map(|s| s.points.iter().copied()).chain(spec.markers.iter().map(|m| (m.x, m.y))).filter(|&p| usable(spec, p));
+    let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for (px, py) in pts {
         (xmin, xmax, ymin, ymax) = (xmin.min(px), xmax.max(px), ymin.min(py), ymax.max(py));
     }
@@ -151,19 +132,11 @@ fn choose_axes(spec: &PlotSpec, range: (f64, f64, f64, f64), fw: f64, fh: f64, s
         let mut n = 12usize;
         loop {
             let t = log_ticks(xmin, xmax, n);
-            let labels: Vec<String> =
-                t.values.iter().map(|v| format_decade(v.log10().round() as i32)).collect();
+            let labels: Vec<String> = t.values.iter().map(|v| format_decade(v.log10().round() as i32)).collect();
             if n <= 1 || fits(&labels, fw, size) {
                 let (e0, e1) = (t.lo.log10().round() as i32, t.hi.log10().round() as i32);
-                let minor = (e0..e1)
-                    .flat_map(|e| (2..10).map(move |m| (m as f64 * pow10(e)).log10()))
-                    .collect();
-                let x = Ticks {
-                    lo: t.lo.log10(),
-                    hi: t.hi.log10(),
-                    step: t.step,
-                    values: t.values.iter().map(|v| v.log10()).collect(),
-                };
+                let minor = (e0..e1).flat_map(|e| (2..10).map(move |m| (m as f64 * pow10(e)).log10())).collect();
+                let x = Ticks { lo: t.lo.log10(), hi: t.hi.log10(), step: t.step, values: t.values.iter().map(|v| v.log10()).collect() };
                 return Axes { x, x_text: labels, x_minor: minor, y, y_text };
             }
             n -= 1;
@@ -182,11 +155,7 @@ fn choose_axes(spec: &PlotSpec, range: (f64, f64, f64, f64), fw: f64, fh: f64, s
 
 /// The label of the tick nearest to `v`.
 fn tick_label(values: &[f64], labels: &[String], v: f64) -> String {
-    let i = values
-        .iter()
-        .enumerate()
-        .min_by(|a, b| (a.1 - v).abs().total_cmp(&(b.1 - v).abs()))
-        .map(|(i, _)| i);
+    let i = values.iter().enumerate().min_by(|a, b| (a.1 - v).abs().total_cmp(&(b.1 - v).abs())).map(|(i, _)| i);
     i.and_then(|i| labels.get(i)).cloned().unwrap_or_default()
 }
 
@@ -199,11 +168,7 @@ pub fn draw_plot(canvas: &mut Canvas, spec: &PlotSpec, x: i64, y: i64, width: u3
     let range = data_range(spec);
     let pad = (0.6 * tick_size).round();
     let title = !spec.title.is_empty();
-    let title_size = if title {
-        fit_size(&spec.title, title_size, 8.0, width as f64 - 2.0 * pad)
-    } else {
-        title_size
-    };
+    let title_size = if title { fit_size(&spec.title, title_size, 8.0, width as f64 - 2.0 * pad) } else { title_size };
     // Space below and left of the frame for tick labels and axis titles.
     let x_area = line_height(tick_size) + pad + if spec.x_label.is_empty() { 0.0 } else { line_height(desc_size) + pad };
     let top_h = pad + if title { line_height(title_size) + pad } else { 0.0 };
@@ -309,11 +274,7 @@ impl plotters::coord::ranged1d::Ranged for TickAxis<'_> {
     }
 
     fn key_points<Hint: plotters::coord::ranged1d::KeyPointHint>(&self, hint: Hint) -> Vec<f64> {
-        if hint.weight().allow_light_points() {
-            self.minor.to_vec()
-        } else {
-            self.ticks.values.clone()
-        }
+        if hint.weight().allow_light_points() { self.minor.to_vec() } else { self.ticks.values.clone() }
     }
 
     fn range(&self) -> std::ops::Range<f64> {
@@ -324,21 +285,12 @@ impl plotters::coord::ranged1d::Ranged for TickAxis<'_> {
 /// The curves, anti-aliased and clipped to the frame; returns them in pixels (for the
 /// legend's placement).
 fn draw_series(canvas: &mut Canvas, spec: &PlotSpec, frame: &Frame, size: f64) -> Vec<Vec<(f64, f64)>> {
-    let clip = (
-        frame.left as f64,
-        frame.top as f64,
-        (frame.left + frame.fw) as f64,
-        (frame.top + frame.fh) as f64,
-    );
+    let clip = (frame.left as f64, frame.top as f64, (frame.left + frame.fw) as f64, (frame.top + frame.fh) as f64);
     let thickness = (size / 7.0).max(2.0);
     let dot = 1.4 * thickness + 1.0;
     let mut polylines: Vec<Vec<(f64, f64)>> = Vec::new();
     for series in &spec.series {
-        let mapped: Vec<Option<(f64, f64)>> = series
-            .points
-            .iter()
-            .map(|&p| usable(spec, p).then(|| (frame.px(p.0), frame.py(p.1))))
-            .collect();
+        let mapped: Vec<Option<(f64, f64)>> = series.points.iter().map(|&p| usable(spec, p).then(|| (frame.px(p.0), frame.py(p.1)))).collect();
         if series.style != Style::Points {
             for w in mapped.windows(2) {
                 if let [Some(a), Some(b)] = w
@@ -396,18 +348,8 @@ impl Frame {
 }
 
 /// Legend box in the frame corner that hides the fewest curve points.
-fn draw_legend(
-    canvas: &mut Canvas,
-    spec: &PlotSpec,
-    f: &Frame,
-    polylines: &[Vec<(f64, f64)>],
-    size: f64,
-) {
-    let entries: Vec<&Series> = spec
-        .series
-        .iter()
-        .filter(|se| !se.label.is_empty())
-        .collect();
+fn draw_legend(canvas: &mut Canvas, spec: &PlotSpec, f: &Frame, polylines: &[Vec<(f64, f64)>], size: f64) {
+    let entries: Vec<&Series> = spec.series.iter().filter(|se| !se.label.is_empty()).collect();
     if entries.is_empty() {
         return;
     }
@@ -415,11 +357,7 @@ fn draw_legend(
     let row = lh + (0.3 * size) as i64;
     let gap = (0.4 * size).round() as i64;
     let swatch = (2.0 * size).round() as i64;
-    let label_w = entries
-        .iter()
-        .map(|e| text_width(&e.label, size).ceil() as i64)
-        .max()
-        .unwrap_or(0);
+    let label_w = entries.iter().map(|e| text_width(&e.label, size).ceil() as i64).max().unwrap_or(0);
     let bw = gap + swatch + gap + label_w + gap;
     let bh = gap + row * entries.len() as i64;
     let inset = gap + 2;
@@ -428,31 +366,17 @@ fn draw_legend(
     }
     let xs = [f.left + f.fw - inset - bw, f.left + inset];
     let ys = [f.top + inset, f.top + f.fh - inset - bh];
-    let corners = [
-        (xs[0], ys[0]),
-        (xs[1], ys[0]),
-        (xs[0], ys[1]),
-        (xs[1], ys[1]),
-    ];
+    let corners = [(xs[0], ys[0]), (xs[1], ys[0]), (xs[0], ys[1]), (xs[1], ys[1])];
     let hidden = |(bx, by): (i64, i64)| -> usize {
-        let inside = |p: (f64, f64)| {
-            p.0 >= bx as f64
-                && p.0 <= (bx + bw) as f64
-                && p.1 >= by as f64
-                && p.1 <= (by + bh) as f64
-        };
+        let inside = |p: (f64, f64)| p.0 >= bx as f64 && p.0 <= (bx + bw) as f64 && p.1 >= by as f64 && p.1 <= (by + bh) as f64;
         let mut n = 0;
         for line in polylines {
             for w in line.windows(2) {
                 // Sample segments every few pixels so long segments count too.
-                let steps =
-                    ((w[1].0 - w[0].0).hypot(w[1].1 - w[0].1) / 4.0).clamp(1.0, 1000.0) as usize;
+                let steps = ((w[1].0 - w[0].0).hypot(w[1].1 - w[0].1) / 4.0).clamp(1.0, 1000.0) as usize;
                 for i in 0..steps {
                     let t = i as f64 / steps as f64;
-                    n += inside((
-                        w[0].0 + t * (w[1].0 - w[0].0),
-                        w[0].1 + t * (w[1].1 - w[0].1),
-                    )) as usize;
+                    n += inside((w[0].0 + t * (w[1].0 - w[0].0), w[0].1 + t * (w[1].1 - w[0].1))) as usize;
                 }
             }
             n += line.last().is_some_and(|&p| inside(p)) as usize;
@@ -471,12 +395,7 @@ fn draw_legend(
             std::iter::once(dot).chain(label)
         })
         .collect();
-    let covers = |(bx, by): (i64, i64)| {
-        markers
-            .iter()
-            .filter(|&&(x, y, w, h)| x < bx + bw && bx < x + w && y < by + bh && by < y + h)
-            .count()
-    };
+    let covers = |(bx, by): (i64, i64)| markers.iter().filter(|&&(x, y, w, h)| x < bx + bw && bx < x + w && y < by + bh && by < y + h).count();
     let (bx, by) = corners.into_iter().min_by_key(|&c| (covers(c), hidden(c))).unwrap();
     canvas.fill_rect(bx, by, bw, bh, WHITE);
     canvas.rect(bx, by, bw, bh, [160, 160, 160]);
@@ -541,10 +460,7 @@ mod tests {
     use super::*;
 
     fn close(a: &[f64], b: &[f64]) -> bool {
-        a.len() == b.len()
-            && a.iter()
-                .zip(b)
-                .all(|(x, y)| (x - y).abs() <= 1e-12 * (1.0 + y.abs()))
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12 * (1.0 + y.abs()))
     }
 
     #[test]
@@ -567,16 +483,9 @@ mod tests {
         assert!((t.hi - 0.0035).abs() < 1e-15);
         assert_eq!(t.values.len(), 8);
         let t = nice_ticks(0.3, 0.9, 6);
-        assert!(
-            close(&t.values, &[0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]),
-            "{:?}",
-            t.values
-        );
+        assert!(close(&t.values, &[0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]), "{:?}", t.values);
         let t = nice_ticks(-12.0, 47.0, 6);
-        assert_eq!(
-            t.values,
-            vec![-20.0, -10.0, 0.0, 10.0, 20.0, 30.0, 40.0, 50.0]
-        );
+        assert_eq!(t.values, vec![-20.0, -10.0, 0.0, 10.0, 20.0, 30.0, 40.0, 50.0]);
         // Degenerate and non-finite ranges still give a usable axis.
         let t = nice_ticks(5.0, 5.0, 5);
         assert!(t.lo < 5.0 && t.hi > 5.0 && t.values.len() >= 2);
@@ -593,19 +502,12 @@ mod tests {
     fn decade_ticks() {
         let t = log_ticks(2e-4, 30.0, 12);
         assert_eq!(t.values.len(), 7);
-        assert!(close(
-            &t.values,
-            &[1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0, 100.0]
-        ));
+        assert!(close(&t.values, &[1e-4, 1e-3, 1e-2, 1e-1, 1.0, 10.0, 100.0]));
         let t = log_ticks(1.0, 1.0, 12);
         assert!(close(&t.values, &[1.0, 10.0]));
         let t = log_ticks(1e-10, 1e10, 5);
         assert_eq!(t.step, 4.0);
-        assert!(
-            close(&t.values, &[1e-12, 1e-8, 1e-4, 1.0, 1e4, 1e8, 1e12]),
-            "{:?}",
-            t.values
-        );
+        assert!(close(&t.values, &[1e-12, 1e-8, 1e-4, 1.0, 1e4, 1e8, 1e12]), "{:?}", t.values);
         let t = log_ticks(-1.0, 0.0, 5);
         assert!(close(&t.values, &[1.0, 10.0]));
     }
@@ -613,27 +515,15 @@ mod tests {
     #[test]
     fn tick_formatting() {
         let f = |v: &[f64], s: f64| format_ticks(v, s);
-        assert_eq!(
-            f(&[0.0, 0.001, 0.002, 0.003, 0.004, 0.005], 0.001),
-            ["0", "0.001", "0.002", "0.003", "0.004", "0.005"]
-        );
-        assert_eq!(
-            f(&[0.0, 0.0005, 0.001, 0.0015], 0.0005),
-            ["0", "0.0005", "0.001", "0.0015"]
-        );
+        assert_eq!(f(&[0.0, 0.001, 0.002, 0.003, 0.004, 0.005], 0.001), ["0", "0.001", "0.002", "0.003", "0.004", "0.005"]);
+        assert_eq!(f(&[0.0, 0.0005, 0.001, 0.0015], 0.0005), ["0", "0.0005", "0.001", "0.0015"]);
         assert_eq!(f(&[0.0, 40.0, 80.0, 120.0], 40.0), ["0", "40", "80", "120"]);
         assert_eq!(f(&[0.0, 0.5, 1.0, 1.5], 0.5), ["0", "0.5", "1", "1.5"]);
         assert_eq!(f(&[-0.2, 0.0, 0.2], 0.2), ["-0.2", "0", "0.2"]);
         assert_eq!(f(&[0.0, 1e7, 2e7, 3e7], 1e7), ["0", "1e7", "2e7", "3e7"]);
         assert_eq!(f(&[0.0, 2.5e5, 5e5], 2.5e5), ["0", "2.5e5", "5e5"]);
-        assert_eq!(
-            f(&[0.0, 1e-4, 2e-4, 3e-4], 1e-4),
-            ["0", "1e-4", "2e-4", "3e-4"]
-        );
-        assert_eq!(
-            f(&[0.0, 5e-5, 1e-4, 1.5e-4], 5e-5),
-            ["0", "5e-5", "1e-4", "1.5e-4"]
-        );
+        assert_eq!(f(&[0.0, 1e-4, 2e-4, 3e-4], 1e-4), ["0", "1e-4", "2e-4", "3e-4"]);
+        assert_eq!(f(&[0.0, 5e-5, 1e-4, 1.5e-4], 5e-5), ["0", "5e-5", "1e-4", "1.5e-4"]);
         assert_eq!(f(&[0.0, 0.25, 0.5], 0.25), ["0", "0.25", "0.5"]);
         // Float noise from k * step does not leak into labels.
         let t = nice_ticks(0.0, 0.9, 9);
@@ -671,17 +561,8 @@ mod tests {
             title: "Stress-strain".into(),
             x_label: "strain (-)".into(),
             y_label: "stress (MPa)".into(),
-            series: vec![Series {
-                label: "sim".into(),
-                points: pts,
-                color: PALETTE[0],
-                style: Style::Line,
-            }],
-            markers: vec![Marker {
-                x: 2e-3,
-                y: 40.0,
-                label: "peak 40 MPa".into(),
-            }],
+            series: vec![Series { label: "sim".into(), points: pts, color: PALETTE[0], style: Style::Line }],
+            markers: vec![Marker { x: 2e-3, y: 40.0, label: "peak 40 MPa".into() }],
             log_x: false,
             y_min_zero: true,
         }
@@ -707,69 +588,31 @@ mod tests {
     #[test]
     fn bad_data_does_not_panic() {
         let mut spec = curve_spec();
-        spec.series.push(Series {
-            label: "empty".into(),
-            points: vec![],
-            color: PALETTE[1],
-            style: Style::Line,
-        });
-        spec.series.push(Series {
-            label: "one".into(),
-            points: vec![(1e-3, 5.0)],
-            color: PALETTE[2],
-            style: Style::Line,
-        });
+        spec.series.push(Series { label: "empty".into(), points: vec![], color: PALETTE[1], style: Style::Line });
+        spec.series.push(Series { label: "one".into(), points: vec![(1e-3, 5.0)], color: PALETTE[2], style: Style::Line });
         spec.series.push(Series {
             label: "nan".into(),
-            points: vec![
-                (f64::NAN, 1.0),
-                (1e-3, f64::NAN),
-                (f64::INFINITY, 2.0),
-                (2e-3, 10.0),
-                (f64::NAN, f64::NAN),
-                (3e-3, 12.0),
-            ],
+            points: vec![(f64::NAN, 1.0), (1e-3, f64::NAN), (f64::INFINITY, 2.0), (2e-3, 10.0), (f64::NAN, f64::NAN), (3e-3, 12.0)],
             color: PALETTE[3],
             style: Style::LinePoints,
         });
-        spec.markers.push(Marker {
-            x: f64::NAN,
-            y: 1.0,
-            label: "bad".into(),
-        });
+        spec.markers.push(Marker { x: f64::NAN, y: 1.0, label: "bad".into() });
         let c = line_plot(&spec, 500, 400);
         assert!(c.pixels.contains(&PALETTE[2]), "single point shown");
         assert!(c.pixels.contains(&PALETTE[3]));
         // Only bad data, tiny and huge canvases, log axis with x <= 0.
         let only_nan = PlotSpec {
-            series: vec![Series {
-                label: String::new(),
-                points: vec![(f64::NAN, f64::NAN)],
-                color: BLACK,
-                style: Style::Points,
-            }],
+            series: vec![Series { label: String::new(), points: vec![(f64::NAN, f64::NAN)], color: BLACK, style: Style::Points }],
             log_x: true,
             ..Default::default()
         };
         line_plot(&only_nan, 300, 200);
         let extreme = PlotSpec {
-            series: vec![Series {
-                label: "x".into(),
-                points: vec![(1e-320, -1e308), (1e308, 1e308)],
-                color: BLACK,
-                style: Style::Line,
-            }],
+            series: vec![Series { label: "x".into(), points: vec![(1e-320, -1e308), (1e308, 1e308)], color: BLACK, style: Style::Line }],
             ..Default::default()
         };
         line_plot(&extreme, 300, 200);
-        line_plot(
-            &PlotSpec {
-                log_x: true,
-                ..extreme
-            },
-            300,
-            200,
-        );
+        line_plot(&PlotSpec { log_x: true, ..extreme }, 300, 200);
         line_plot(&spec, 10, 10);
         line_plot(&spec, 0, 0);
         let mut log = spec.clone();
@@ -779,12 +622,7 @@ mod tests {
         let c = line_plot(&log, 600, 400);
         assert!(c.pixels.contains(&PALETTE[0]));
         let constant = PlotSpec {
-            series: vec![Series {
-                label: "c".into(),
-                points: vec![(1.0, 3.0), (1.0, 3.0)],
-                color: PALETTE[4],
-                style: Style::LinePoints,
-            }],
+            series: vec![Series { label: "c".into(), points: vec![(1.0, 3.0), (1.0, 3.0)], color: PALETTE[4], style: Style::LinePoints }],
             ..Default::default()
         };
         let c = line_plot(&constant, 300, 200);
@@ -821,10 +659,7 @@ mod tests {
 
     /// Dark pixels (text, not grid) in the box `[x0, x1) x [y0, y1)` of an RGB buffer.
     fn dark_pixels(rgb: &[u8], width: u32, (x0, y0, x1, y1): (u32, u32, u32, u32)) -> usize {
-        (y0..y1)
-            .flat_map(|y| (x0..x1).map(move |x| ((y * width + x) * 3) as usize))
-            .filter(|&i| rgb[i] < 100 && rgb[i + 1] < 100 && rgb[i + 2] < 100)
-            .count()
+        (y0..y1).flat_map(|y| (x0..x1).map(move |x| ((y * width + x) * 3) as usize)).filter(|&i| rgb[i] < 100 && rgb[i + 1] < 100 && rgb[i + 2] < 100).count()
     }
 
     #[test]

@@ -44,8 +44,7 @@ fn font() -> &'static FontRef<'static> {
 pub fn register_plot_font() {
     static DONE: OnceLock<()> = OnceLock::new();
     DONE.get_or_init(|| {
-        plotters::style::register_font(FONT_FAMILY, plotters::style::FontStyle::Normal, FONT_TTF)
-            .unwrap_or_else(|_| panic!("bundled font registers"));
+        plotters::style::register_font(FONT_FAMILY, plotters::style::FontStyle::Normal, FONT_TTF).unwrap_or_else(|_| panic!("bundled font registers"));
     });
 }
 
@@ -112,20 +111,12 @@ pub struct Canvas {
 impl Canvas {
     /// A `width` x `height` px canvas filled with `background`.
     pub fn new(width: u32, height: u32, background: Rgb) -> Canvas {
-        Canvas {
-            width,
-            height,
-            pixels: vec![background; width as usize * height as usize],
-        }
+        Canvas { width, height, pixels: vec![background; width as usize * height as usize] }
     }
 
     #[inline]
     fn index(&self, x: i64, y: i64) -> Option<usize> {
-        if x >= 0 && y >= 0 && x < self.width as i64 && y < self.height as i64 {
-            Some(y as usize * self.width as usize + x as usize)
-        } else {
-            None
-        }
+        if x >= 0 && y >= 0 && x < self.width as i64 && y < self.height as i64 { Some(y as usize * self.width as usize + x as usize) } else { None }
     }
 
     /// Colour of pixel `(x, y)`, `None` outside the canvas.
@@ -236,29 +227,15 @@ impl Canvas {
         }
         let half = 0.5 * thickness.max(1.0);
         let pad = half + 1.0;
-        let clip = (
-            -pad,
-            -pad,
-            self.width as f64 - 1.0 + pad,
-            self.height as f64 - 1.0 + pad,
-        );
+        let clip = (-pad, -pad, self.width as f64 - 1.0 + pad, self.height as f64 - 1.0 + pad);
         let Some((x0, y0, x1, y1)) = clip_segment(x0, y0, x1, y1, clip) else {
             return;
         };
         let (dx, dy) = (x1 - x0, y1 - y0);
         let len2 = dx * dx + dy * dy;
-        let bbox = (
-            x0.min(x1) - pad,
-            y0.min(y1) - pad,
-            x0.max(x1) + pad,
-            y0.max(y1) + pad,
-        );
+        let bbox = (x0.min(x1) - pad, y0.min(y1) - pad, x0.max(x1) + pad, y0.max(y1) + pad);
         self.shade(bbox, color, |px, py| {
-            let t = if len2 > 0.0 {
-                (((px - x0) * dx + (py - y0) * dy) / len2).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
+            let t = if len2 > 0.0 { (((px - x0) * dx + (py - y0) * dy) / len2).clamp(0.0, 1.0) } else { 0.0 };
             let d = (px - x0 - t * dx).hypot(py - y0 - t * dy);
             half + 0.5 - d
         });
@@ -295,9 +272,7 @@ impl Canvas {
         let half = 0.5 * thickness.max(1.0);
         let ro = r + half + 1.0;
         let bbox = (cx - ro, cy - ro, cx + ro, cy + ro);
-        self.shade(bbox, color, |px, py| {
-            half + 0.5 - ((px - cx).hypot(py - cy) - r).abs()
-        });
+        self.shade(bbox, color, |px, py| half + 0.5 - ((px - cx).hypot(py - cy) - r).abs());
     }
 
     /// Filled polygon (px vertices, implicitly closed), even-odd rule: a pixel is
@@ -307,11 +282,7 @@ impl Canvas {
         if points.len() < 3 || !points.iter().all(|p| p.0.is_finite() && p.1.is_finite()) {
             return;
         }
-        let (ymin, ymax) = points
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-                (lo.min(p.1), hi.max(p.1))
-            });
+        let (ymin, ymax) = points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
         let j0 = ymin.ceil().max(0.0);
         let j1 = ymax.floor().min(self.height as f64 - 1.0);
         if j0 > j1 {
@@ -365,24 +336,13 @@ impl Canvas {
     /// `|t| diverging(2.0 * t - 1.0)`). `range = (min, max)` is the value at the ends;
     /// nicely rounded ticks with labels (`size` px) go under the bar and `label`
     /// (the quantity with its unit) centred above it.
-    pub fn colorbar(
-        &mut self,
-        rect: (i64, i64, u32, u32),
-        range: (f64, f64),
-        label: &str,
-        size: f64,
-        map: impl Fn(f64) -> Rgb,
-    ) {
+    pub fn colorbar(&mut self, rect: (i64, i64, u32, u32), range: (f64, f64), label: &str, size: f64, map: impl Fn(f64) -> Rgb) {
         let (x, y, w, h) = rect;
         if w == 0 || h == 0 {
             return;
         }
         for i in 0..w {
-            let t = if w > 1 {
-                i as f64 / (w - 1) as f64
-            } else {
-                0.5
-            };
+            let t = if w > 1 { i as f64 / (w - 1) as f64 } else { 0.5 };
             self.fill_rect(x + i as i64, y, 1, h as i64, map(t));
         }
         self.rect(x - 1, y - 1, w as i64 + 2, h as i64 + 2, BLACK);
@@ -414,16 +374,10 @@ impl Canvas {
     /// Writes the canvas as an 8-bit RGB PNG, atomically (see [`write_atomic`]).
     pub fn save_png(&self, path: &Path) -> io::Result<()> {
         if self.width == 0 || self.height == 0 {
-            return Err(io::Error::new(
-                io::ErrorKind::InvalidInput,
-                "cannot save an empty canvas",
-            ));
+            return Err(io::Error::new(io::ErrorKind::InvalidInput, "cannot save an empty canvas"));
         }
         if self.pixels.len() != self.width as usize * self.height as usize {
-            return Err(io::Error::new(
-                io::ErrorKind::InvalidInput,
-                "pixel count does not match size",
-            ));
+            return Err(io::Error::new(io::ErrorKind::InvalidInput, "pixel count does not match size"));
         }
         write_atomic(path, |w| {
             let mut encoder = png::Encoder::new(w, self.width, self.height);
@@ -439,9 +393,7 @@ impl Canvas {
 
 /// Width of the widest line of `s` drawn with [`Canvas::text`] at `size` px, px.
 pub fn text_width(s: &str, size: f64) -> f64 {
-    s.split('\n')
-        .map(|l| line_width(l, size))
-        .fold(0.0, f64::max)
+    s.split('\n').map(|l| line_width(l, size)).fold(0.0, f64::max)
 }
 
 /// Height of `s` drawn with [`Canvas::text`] at `size` px (all lines), px.
@@ -454,33 +406,18 @@ pub fn text_height(s: &str, size: f64) -> f64 {
 /// `width` px wide.
 pub fn fit_size(s: &str, size: f64, min: f64, width: f64) -> f64 {
     let w = text_width(s, size);
-    if w <= width || w <= 0.0 {
-        size
-    } else {
-        (size * width / w).floor().max(min)
-    }
+    if w <= width || w <= 0.0 { size } else { (size * width / w).floor().max(min) }
 }
 
 /// Clips the segment `(x0, y0)-(x1, y1)` to the box `(xmin, ymin, xmax, ymax)`
 /// (Liang-Barsky); `None` when nothing is left or a coordinate is not finite.
-pub fn clip_segment(
-    x0: f64,
-    y0: f64,
-    x1: f64,
-    y1: f64,
-    (xmin, ymin, xmax, ymax): (f64, f64, f64, f64),
-) -> Option<(f64, f64, f64, f64)> {
+pub fn clip_segment(x0: f64, y0: f64, x1: f64, y1: f64, (xmin, ymin, xmax, ymax): (f64, f64, f64, f64)) -> Option<(f64, f64, f64, f64)> {
     if ![x0, y0, x1, y1].iter().all(|v| v.is_finite()) {
         return None;
     }
     let (dx, dy) = (x1 - x0, y1 - y0);
     let (mut t0, mut t1) = (0.0f64, 1.0f64);
-    for (p, q) in [
-        (-dx, x0 - xmin),
-        (dx, xmax - x0),
-        (-dy, y0 - ymin),
-        (dy, ymax - y0),
-    ] {
+    for (p, q) in [(-dx, x0 - xmin), (dx, xmax - x0), (-dy, y0 - ymin), (dy, ymax - y0)] {
         if p == 0.0 {
             if q < 0.0 {
                 return None;
@@ -512,39 +449,16 @@ fn lerp_table(table: &[Rgb], t: f64) -> Rgb {
 /// Viridis-like sequential colour map: dark purple at `t = 0`, yellow at `t = 1`;
 /// `t` is clamped to [0, 1] and NaN gives grey.
 pub fn colormap(t: f64) -> Rgb {
-    const VIRIDIS: [Rgb; 9] = [
-        [68, 1, 84],
-        [72, 40, 120],
-        [62, 73, 137],
-        [49, 104, 142],
-        [38, 130, 142],
-        [31, 158, 137],
-        [53, 183, 121],
-        [110, 206, 88],
-        [253, 231, 37],
-    ];
-    if t.is_nan() {
-        GREY
-    } else {
-        lerp_table(&VIRIDIS, t)
-    }
+    const VIRIDIS: [Rgb; 9] =
+        [[68, 1, 84], [72, 40, 120], [62, 73, 137], [49, 104, 142], [38, 130, 142], [31, 158, 137], [53, 183, 121], [110, 206, 88], [253, 231, 37]];
+    if t.is_nan() { GREY } else { lerp_table(&VIRIDIS, t) }
 }
 
 /// Diverging blue-white-red colour map: blue at `t = -1`, white at 0, red at 1;
 /// `t` is clamped to [-1, 1] and NaN gives grey.
 pub fn diverging(t: f64) -> Rgb {
-    const BWR: [Rgb; 5] = [
-        [33, 102, 172],
-        [120, 175, 214],
-        [255, 255, 255],
-        [236, 138, 104],
-        [178, 24, 43],
-    ];
-    if t.is_nan() {
-        GREY
-    } else {
-        lerp_table(&BWR, 0.5 * (t + 1.0))
-    }
+    const BWR: [Rgb; 5] = [[33, 102, 172], [120, 175, 214], [255, 255, 255], [236, 138, 104], [178, 24, 43]];
+    if t.is_nan() { GREY } else { lerp_table(&BWR, 0.5 * (t + 1.0)) }
 }
 
 /// Short human-readable number: up to 4 significant digits, trailing zeros
@@ -600,20 +514,11 @@ impl View {
             (false, false) => (ww, wh) = (1.0, 1.0),
         }
         let (cx, cy) = (0.5 * (xa + xb), 0.5 * (ya + yb));
-        let (cx, cy) = (
-            if cx.is_finite() { cx } else { 0.0 },
-            if cy.is_finite() { cy } else { 0.0 },
-        );
+        let (cx, cy) = (if cx.is_finite() { cx } else { 0.0 }, if cy.is_finite() { cy } else { 0.0 });
         let aw = (width as f64 - 2.0 * margin as f64).max(1.0);
         let ah = (height as f64 - 2.0 * margin as f64).max(1.0);
         let scale = (aw / ww).min(ah / wh);
-        View {
-            x0: cx,
-            y0: cy,
-            px0: 0.5 * width as f64,
-            py0: 0.5 * height as f64,
-            scale,
-        }
+        View { x0: cx, y0: cy, px0: 0.5 * width as f64, py0: 0.5 * height as f64, scale }
     }
 
     /// Pixels per metre.
@@ -623,18 +528,12 @@ impl View {
 
     /// Pixel position of the world point `(x, y)` (m).
     pub fn to_px(&self, x: f64, y: f64) -> (f64, f64) {
-        (
-            self.px0 + (x - self.x0) * self.scale,
-            self.py0 - (y - self.y0) * self.scale,
-        )
+        (self.px0 + (x - self.x0) * self.scale, self.py0 - (y - self.y0) * self.scale)
     }
 
     /// World point (m) at pixel position `(px, py)`.
     pub fn to_world(&self, px: f64, py: f64) -> (f64, f64) {
-        (
-            self.x0 + (px - self.px0) / self.scale,
-            self.y0 - (py - self.py0) / self.scale,
-        )
+        (self.x0 + (px - self.px0) / self.scale, self.y0 - (py - self.py0) / self.scale)
     }
 
     /// A world length (m) in pixels.
@@ -690,10 +589,7 @@ mod tests {
 
     /// Amount of ink: the sum over pixels of how far each is from white towards black.
     fn ink(c: &Canvas) -> f64 {
-        c.pixels
-            .iter()
-            .map(|p| p.iter().map(|&v| 255.0 - v as f64).sum::<f64>() / (3.0 * 255.0))
-            .sum()
+        c.pixels.iter().map(|p| p.iter().map(|&v| 255.0 - v as f64).sum::<f64>() / (3.0 * 255.0)).sum()
     }
 
     #[test]
@@ -723,18 +619,7 @@ mod tests {
         c.fill_polygon(&[(0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0)], BLACK);
         assert_eq!(count(&c, BLACK), 100);
         let mut c = Canvas::new(41, 41, WHITE);
-        let ring = [
-            (0.0, 0.0),
-            (20.0, 0.0),
-            (20.0, 20.0),
-            (0.0, 20.0),
-            (0.0, 0.0),
-            (5.0, 5.0),
-            (5.0, 15.0),
-            (15.0, 15.0),
-            (15.0, 5.0),
-            (5.0, 5.0),
-        ];
+        let ring = [(0.0, 0.0), (20.0, 0.0), (20.0, 20.0), (0.0, 20.0), (0.0, 0.0), (5.0, 5.0), (5.0, 15.0), (15.0, 15.0), (15.0, 5.0), (5.0, 5.0)];
         c.fill_polygon(&ring, BLACK);
         assert_eq!(count(&c, BLACK), 400 - 100);
         assert_eq!(c.get(10, 10), Some(WHITE));
@@ -861,10 +746,7 @@ mod tests {
         let mut c = Canvas::new(7, 3, WHITE);
         c.set(6, 2, [1, 2, 3]);
         c.save_png(&path).unwrap();
-        let names: Vec<_> = fs::read_dir(&dir)
-            .unwrap()
-            .map(|e| e.unwrap().file_name())
-            .collect();
+        let names: Vec<_> = fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(names, ["pic.png"], "no temporary left");
         let decoder = png::Decoder::new(io::BufReader::new(File::open(&path).unwrap()));
         let mut reader = decoder.read_info().unwrap();

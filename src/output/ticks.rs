@@ -35,44 +35,25 @@ pub fn nice_step(span: f64, target: usize) -> f64 {
 
 /// 10^e, exact for the representable powers.
 pub(crate) fn pow10(e: i32) -> f64 {
-    if e >= 0 {
-        10f64.powi(e)
-    } else {
-        1.0 / 10f64.powi(-e)
-    }
+    if e >= 0 { 10f64.powi(e) } else { 1.0 / 10f64.powi(-e) }
 }
 
 /// Linear ticks covering `[min, max]` with about `target` intervals; the axis
 /// limits are widened to the enclosing multiples of the step.
 pub fn nice_ticks(min: f64, max: f64, target: usize) -> Ticks {
-    let (mut min, mut max) = if min.is_finite() && max.is_finite() && (max - min).is_finite() {
-        (min.min(max), min.max(max))
-    } else {
-        (0.0, 1.0)
-    };
+    let (mut min, mut max) = if min.is_finite() && max.is_finite() && (max - min).is_finite() { (min.min(max), min.max(max)) } else { (0.0, 1.0) };
     if max - min <= 1e-12 * max.abs().max(min.abs()) {
         let d = if min == 0.0 { 1.0 } else { 0.1 * min.abs() };
         (min, max) = (min - d, max + d);
     }
     let step = nice_step(max - min, target);
     let snap = |k: f64, f: fn(f64) -> f64| {
-        if (k - k.round()).abs() < 1e-9 {
-            k.round()
-        } else {
-            f(k)
-        }
+        if (k - k.round()).abs() < 1e-9 { k.round() } else { f(k) }
     };
     let k0 = snap(min / step, f64::floor);
     let k1 = snap(max / step, f64::ceil);
-    let values: Vec<f64> = (0..=(k1 - k0) as i64)
-        .map(|i| (k0 + i as f64) * step + 0.0)
-        .collect();
-    Ticks {
-        lo: k0 * step,
-        hi: k1 * step,
-        step,
-        values,
-    }
+    let values: Vec<f64> = (0..=(k1 - k0) as i64).map(|i| (k0 + i as f64) * step + 0.0).collect();
+    Ticks { lo: k0 * step, hi: k1 * step, step, values }
 }
 
 /// Decade ticks 10^k covering `[min, max]` (both > 0); when there are more than
@@ -86,11 +67,7 @@ pub fn log_ticks(min: f64, max: f64, max_labels: usize) -> Ticks {
         (false, false) => (1.0, 10.0),
     };
     let snap = |k: f64, f: fn(f64) -> f64| {
-        if (k - k.round()).abs() < 1e-9 {
-            k.round()
-        } else {
-            f(k)
-        }
+        if (k - k.round()).abs() < 1e-9 { k.round() } else { f(k) }
     };
     let e0 = (snap(min.log10(), f64::floor) as i32).clamp(-300, 299);
     let mut e1 = (snap(max.log10(), f64::ceil) as i32).clamp(-300, 300);
@@ -102,25 +79,15 @@ pub fn log_ticks(min: f64, max: f64, max_labels: usize) -> Ticks {
     // Keep the ticks on multiples of the stride so they line up across plots.
     let e0 = e0.div_euclid(stride) * stride;
     let e1 = -((-e1).div_euclid(stride)) * stride;
-    let values = (0..=(e1 - e0) / stride)
-        .map(|i| pow10(e0 + i * stride))
-        .collect();
-    Ticks {
-        lo: pow10(e0),
-        hi: pow10(e1),
-        step: stride as f64,
-        values,
-    }
+    let values = (0..=(e1 - e0) / stride).map(|i| pow10(e0 + i * stride)).collect();
+    Ticks { lo: pow10(e0), hi: pow10(e1), step: stride as f64, values }
 }
 
 /// Labels for linear tick `values` spaced `step` apart, in one shared style:
 /// decimals just fine enough for the step (`0`, `0.005`, `120`, `2.5`) or, when all
 /// ticks are below 1e-3 or some reach 1e5, exponent form (`2.5e-4`, `3e7`).
 pub fn format_ticks(values: &[f64], step: f64) -> Vec<String> {
-    let m = values
-        .iter()
-        .filter(|v| v.is_finite())
-        .fold(0.0f64, |m, v| m.max(v.abs()));
+    let m = values.iter().filter(|v| v.is_finite()).fold(0.0f64, |m, v| m.max(v.abs()));
     let exponent = m >= 1e5 || (m > 0.0 && m < 1e-3);
     // Power of ten of the step's last significant digit (2.5e5 -> 4, 0.001 -> -3).
     let step_exp = if step.is_finite() && step > 0.0 {
@@ -166,16 +133,8 @@ pub fn format_decade(k: i32) -> String {
 
 /// Removes trailing zeros after a decimal point (and the point itself).
 pub(crate) fn trim_decimal(s: &str) -> String {
-    let s = if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.')
-    } else {
-        s
-    };
-    if s == "-0" {
-        "0".to_string()
-    } else {
-        s.to_string()
-    }
+    let s = if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.') } else { s };
+    if s == "-0" { "0".to_string() } else { s.to_string() }
 }
 
 /// Removes trailing zeros of the mantissa of `1.500e3`-style numbers.

@@ -18,7 +18,7 @@ use super::Machine;
 use crate::pipeline::Pipeline;
 use crate::spans::Span;
 use crate::state::{Kind, State};
-use serde_json::{json, Value};
+use serde_json::{Value, json};
 
 /// What to trace.
 #[derive(Clone, Debug, PartialEq)]
@@ -69,7 +69,7 @@ impl Recorder {
     /// Call after every step (and once before the first): samples the counters at the cadence.
     pub fn after_step(&mut self, s: &State, p: &Pipeline) {
         let step = s.counters.step;
-        if step % self.every == 0 || self.samples.is_empty() {
+        if step.is_multiple_of(self.every) || self.samples.is_empty() {
             self.samples.push(sample(s, p));
         }
     }

@@ -17,7 +17,7 @@
 
 use crate::error::{Error, Result};
 use crate::files::atomic_write;
-use crate::state::{ArchivedState, State, LAYOUT_VERSION};
+use crate::state::{ArchivedState, LAYOUT_VERSION, State};
 use rkyv::util::AlignedVec;
 use std::path::Path;
 
@@ -108,10 +108,8 @@ pub fn decode(bytes: &[u8], origin: &str) -> Result<(Header, State)> {
     }
     let mut aligned = AlignedVec::<16>::with_capacity(payload.len());
     aligned.extend_from_slice(payload);
-    let archived = rkyv::access::<ArchivedState, rkyv::rancor::BoxedError>(&aligned)
-        .map_err(|e| bad(&format!("invalid archive: {e}")))?;
-    let state: State = rkyv::deserialize::<State, rkyv::rancor::BoxedError>(archived)
-        .map_err(|e| bad(&format!("cannot deserialise: {e}")))?;
+    let archived = rkyv::access::<ArchivedState, rkyv::rancor::BoxedError>(&aligned).map_err(|e| bad(&format!("invalid archive: {e}")))?;
+    let state: State = rkyv::deserialize::<State, rkyv::rancor::BoxedError>(archived).map_err(|e| bad(&format!("cannot deserialise: {e}")))?;
     state.validate().map_err(|e| bad(&format!("inconsistent state: {e}")))?;
     Ok((Header { format, layout, scene_hash, state_hash }, state))
 }

@@ -7,11 +7,11 @@
 //! 3. The first differing trace line names the step (and stage); both runs dump their state
 //!    there and the states are compared field by field.
 
+use super::{Job, RunDir, load_run_scene, recorded_threads, with_threads};
+use crate::error::{Error, Result};
 use crate::replay::diff;
 use crate::replay::manifest::Manifest;
 use crate::replay::snapshot;
-use crate::error::{Error, Result};
-use super::{load_run_scene, recorded_threads, with_threads, Job, RunDir};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -27,8 +27,7 @@ pub struct Divergence {
 }
 
 fn manifest(dir: &RunDir) -> Result<Manifest> {
-    let text = crate::files::read_to_string(&dir.manifest())
-        .map_err(|e| Error::input(format!("{}: no manifest ({e})", dir.manifest().display())))?;
+    let text = crate::files::read_to_string(&dir.manifest()).map_err(|e| Error::input(format!("{}: no manifest ({e})", dir.manifest().display())))?;
     Manifest::parse(&text)
 }
 
@@ -71,11 +70,7 @@ pub fn bisect(a: &Path, b: &Path, exe_b: Option<&Path>, stages: bool) -> Result<
     };
     let f: Vec<&str> = line_a.split(',').collect();
     let step: u64 = f.first().and_then(|v| v.parse().ok()).unwrap_or(bad);
-    let stage = if stages {
-        Some(f.get(1).ok_or_else(|| Error::check(format!("malformed trace line '{line_a}'")))?.to_string())
-    } else {
-        None
-    };
+    let stage = if stages { Some(f.get(1).ok_or_else(|| Error::check(format!("malformed trace line '{line_a}'")))?.to_string()) } else { None };
     let tmp = std::env::temp_dir().join(format!("mesofrac-bisect-{}", std::process::id()));
     std::fs::create_dir_all(&tmp).map_err(|e| Error::io(&tmp, e))?;
     let (da, db) = (tmp.join("a.mfs"), tmp.join("b.mfs"));
@@ -102,11 +97,7 @@ fn trace_cmd(exe: &Path, dir: &RunDir, snap: &Path, to: u64, stages: bool, dump:
     }
     let out = c.output().map_err(|e| Error::input(format!("cannot run {}: {e}", exe.display())))?;
     if !out.status.success() {
-        return Err(Error::check(format!(
-            "{} trace failed: {}",
-            exe.display(),
-            String::from_utf8_lossy(&out.stderr).trim()
-        )));
+        return Err(Error::check(format!("{} trace failed: {}", exe.display(), String::from_utf8_lossy(&out.stderr).trim())));
     }
     Ok(String::from_utf8_lossy(&out.stdout).lines().map(str::to_string).collect())
 }

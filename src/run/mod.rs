@@ -10,7 +10,6 @@
 //! canonicalised (-0.0 -> 0.0, NaN is an error) before it is archived; the dynamics never depend
 //! on the sign of a zero, so this does not change the physics.
 
-
 pub mod bisect;
 pub mod verify;
 
@@ -83,10 +82,10 @@ impl RunDir {
         if let Ok(rd) = std::fs::read_dir(self.replay()) {
             for e in rd.flatten() {
                 let name = e.file_name().to_string_lossy().into_owned();
-                if let Some(num) = name.strip_prefix("snap_").and_then(|s| s.strip_suffix(".mfs")) {
-                    if let Ok(step) = num.parse::<u64>() {
-                        v.push((step, e.path()));
-                    }
+                if let Some(num) = name.strip_prefix("snap_").and_then(|s| s.strip_suffix(".mfs"))
+                    && let Ok(step) = num.parse::<u64>()
+                {
+                    v.push((step, e.path()));
                 }
             }
         }
@@ -102,10 +101,7 @@ pub fn scene_hash(text: &str) -> [u8; 32] {
 
 /// Runs `f` on a rayon pool with `threads` workers (0 = all cores).
 pub fn with_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> Result<R> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| Error::input(format!("--threads {threads}: {e}")))?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| Error::input(format!("--threads {threads}: {e}")))?;
     Ok(pool.install(f))
 }
 
@@ -202,7 +198,21 @@ impl Job {
     pub fn from_state(scene: Scene, scene_text: String, state: State) -> Job {
         let pipeline = Pipeline::from_scene(&scene, &state);
         let scene_hash = scene_hash(&scene_text);
-        Job { scene, scene_text, scene_hash, state, pipeline, curve: Vec::new(), manifest: Manifest::default(), dir: None, wall: 0.0, io_seconds: [0.0; 2], vtk_frames: Vec::new(), peak_positions: None, interrupted: None }
+        Job {
+            scene,
+            scene_text,
+            scene_hash,
+            state,
+            pipeline,
+            curve: Vec::new(),
+            manifest: Manifest::default(),
+            dir: None,
+            wall: 0.0,
+            io_seconds: [0.0; 2],
+            vtk_frames: Vec::new(),
+            peak_positions: None,
+            interrupted: None,
+        }
     }
 
     fn curve_row(&self) -> CurveRow {
@@ -293,10 +303,10 @@ impl Job {
             return Ok(None);
         }
         loop {
-            if let Some(lim) = step_limit {
-                if self.state.counters.step >= lim {
-                    break;
-                }
+            if let Some(lim) = step_limit
+                && self.state.counters.step >= lim
+            {
+                break;
             }
             stop = self.pipeline.step(&mut self.state);
             let step = self.state.counters.step;
@@ -304,7 +314,7 @@ impl Job {
                 self.wall += t0.elapsed().as_secs_f64();
                 return Err(Error::check(format!("unstable run: {m}; the run was stopped before writing non-finite values")));
             }
-            if step % out.every == 0 || stop.is_some() {
+            if step.is_multiple_of(out.every) || stop.is_some() {
                 let t_out = Instant::now();
                 self.curve.push(self.curve_row());
                 let pk = self.state.counters.peak_step;
@@ -313,22 +323,23 @@ impl Job {
                 }
                 self.io_seconds[1] += t_out.elapsed().as_secs_f64();
             }
-            if out.hash_every > 0 && step % out.hash_every == 0 {
+            if out.hash_every > 0 && step.is_multiple_of(out.hash_every) {
                 self.record_hash()?;
             }
-            if out.snapshot_every > 0 && step % out.snapshot_every == 0 {
+            if out.snapshot_every > 0 && step.is_multiple_of(out.snapshot_every) {
                 // canonicalise whether or not a file is written, so replays match runs exactly
                 self.canonicalize()?;
                 if let Some(d) = self.dir.clone() {
                     self.write_snapshot(&d.snapshot(step))?;
                 }
             }
-            if out.vtk_every > 0 && (step % out.vtk_every == 0 || stop.is_some()) {
-                if let Some(d) = &self.dir {
-                    let t_out = Instant::now();
-                    crate::output::paraview::write_frame(&d.root, &self.state, self.pipeline.normal_forces(), &mut self.vtk_frames)?;
-                    self.io_seconds[1] += t_out.elapsed().as_secs_f64();
-                }
+            if out.vtk_every > 0
+                && (step.is_multiple_of(out.vtk_every) || stop.is_some())
+                && let Some(d) = &self.dir
+            {
+                let t_out = Instant::now();
+                crate::output::paraview::write_frame(&d.root, &self.state, self.pipeline.normal_forces(), &mut self.vtk_frames)?;
+                self.io_seconds[1] += t_out.elapsed().as_secs_f64();
             }
             on_step(self);
             if stop.is_some() {
@@ -350,11 +361,7 @@ impl Job {
         if self.curve.last().map(|r| r.step) != Some(step) {
             self.curve.push(self.curve_row());
         }
-        let final_hash = if self.manifest.last_step() == Some(step) {
-            self.manifest.entries.last().unwrap().2.clone()
-        } else {
-            self.record_hash()?
-        };
+        let final_hash = if self.manifest.last_step() == Some(step) { self.manifest.entries.last().unwrap().2.clone() } else { self.record_hash()? };
         if let Some(d) = self.dir.clone() {
             self.write_snapshot(&d.final_snapshot())?;
             let t_out = Instant::now();
@@ -377,13 +384,7 @@ impl Job {
 
     fn summary(&self, stop: &Option<Stop>, threads: usize, final_hash: String) -> Summary {
         let c = &self.state.counters;
-        let mut stage_seconds: std::collections::BTreeMap<String, f64> = self
-            .pipeline
-            .timers
-            .seconds
-            .iter()
-            .map(|(s, t)| (s.name().to_string(), *t))
-            .collect();
+        let mut stage_seconds: std::collections::BTreeMap<String, f64> = self.pipeline.timers.seconds.iter().map(|(s, t)| (s.name().to_string(), *t)).collect();
         stage_seconds.insert("hash_snapshot".into(), self.io_seconds[0]);
         stage_seconds.insert("output".into(), self.io_seconds[1]);
         let balanced = c.peak_stress > 0.0;
@@ -488,9 +489,7 @@ fn decode_positions(b: &[u8]) -> Option<(u64, Vec<f64>, Vec<f64>)> {
 
 /// True when `dir` holds anything but its lock file.
 fn non_empty(dir: &Path) -> bool {
-    std::fs::read_dir(dir)
-        .map(|r| r.flatten().any(|e| e.file_name() != crate::runlock::LOCK_FILE))
-        .unwrap_or(false)
+    std::fs::read_dir(dir).map(|r| r.flatten().any(|e| e.file_name() != crate::runlock::LOCK_FILE)).unwrap_or(false)
 }
 
 /// Files and folders a run writes at the top of its directory (besides `replay/`); `--force`
@@ -529,8 +528,7 @@ fn clear_outputs(dir: &Path) -> Result<()> {
 
 /// `mesofrac run SCENE --out DIR`.
 pub fn run(scene_path: &Path, opts: &RunOptions) -> Result<Summary> {
-    let text = crate::files::read_to_string(scene_path)
-        .map_err(|e| Error::input(format!("scene file {}: {e}", scene_path.display())))?;
+    let text = crate::files::read_to_string(scene_path).map_err(|e| Error::input(format!("scene file {}: {e}", scene_path.display())))?;
     let mut scene = Scene::load(scene_path)?;
     scene.max_particles = opts.max_particles;
     run_scene(scene, text, opts)
@@ -542,10 +540,7 @@ fn check_out_dir(out: &Path, force: bool) -> Result<()> {
         return Err(Error::input(format!("--out {}: exists and is not a directory", out.display())));
     }
     if non_empty(out) && !force {
-        return Err(Error::input(format!(
-            "--out {}: directory is not empty; pass --force to overwrite it, or --resume to continue it",
-            out.display()
-        )));
+        return Err(Error::input(format!("--out {}: directory is not empty; pass --force to overwrite it, or --resume to continue it", out.display())));
     }
     Ok(())
 }
@@ -606,10 +601,7 @@ fn write_run_info(dir: &RunDir, threads: usize, scene: &Scene) -> Result<()> {
 }
 
 fn run_info(dir: &RunDir) -> serde_json::Value {
-    crate::files::read_to_string(&dir.replay().join("run.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .unwrap_or_default()
+    crate::files::read_to_string(&dir.replay().join("run.json")).ok().and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok()).unwrap_or_default()
 }
 
 /// Thread count recorded in a run directory (0 = all cores).
@@ -646,20 +638,20 @@ fn drive(job: &mut Job, opts: &RunOptions) -> Result<Summary> {
         if let Some(t) = trace.as_mut() {
             t.after_step(&j.state, &j.pipeline);
         }
-        if let Some(b) = &bar {
-            if last_draw.elapsed().as_millis() >= 200 {
-                last_draw = Instant::now();
-                let done = j.state.counters.step - s0;
-                let rate = done as f64 / t_start.elapsed().as_secs_f64().max(1e-9);
-                b.set_position(j.state.counters.step);
-                b.set_message(format!(
-                    "strain {:.4}  stress {:.2} MPa  peak {:.2} MPa  {:.0} steps/s",
-                    j.pipeline.last.strain,
-                    j.pipeline.last.stress * 1e-6,
-                    j.state.counters.peak_stress * 1e-6,
-                    rate
-                ));
-            }
+        if let Some(b) = &bar
+            && last_draw.elapsed().as_millis() >= 200
+        {
+            last_draw = Instant::now();
+            let done = j.state.counters.step - s0;
+            let rate = done as f64 / t_start.elapsed().as_secs_f64().max(1e-9);
+            b.set_position(j.state.counters.step);
+            b.set_message(format!(
+                "strain {:.4}  stress {:.2} MPa  peak {:.2} MPa  {:.0} steps/s",
+                j.pipeline.last.strain,
+                j.pipeline.last.stress * 1e-6,
+                j.state.counters.peak_stress * 1e-6,
+                rate
+            ));
         }
     });
     if let Some(b) = &bar {
@@ -694,7 +686,7 @@ fn progress_bar(job: &Job, on: bool) -> Option<indicatif::ProgressBar> {
     let l = &job.pipeline.params.loading;
     let h = job.state.plates.height0();
     let est = (job.scene.loading.max_strain * h / (l.speed * job.state.counters.dt)).ceil() as u64;
-    let len = job.scene.loading.max_steps.max(0);
+    let len = job.scene.loading.max_steps;
     let len = if len > 0 { len.min(est) } else { est };
     let b = indicatif::ProgressBar::new(len);
     b.set_style(
@@ -788,7 +780,12 @@ fn resume_point(dir: &RunDir, scene_hash: &[u8; 32]) -> Result<(PathBuf, snapsho
                     )));
                 }
                 if st.counters.finished != 0 {
-                    return Err(Error::input(format!("--resume {}: the run already finished (step {}, {})", dir.root.display(), st.counters.step, path.display())));
+                    return Err(Error::input(format!(
+                        "--resume {}: the run already finished (step {}, {})",
+                        dir.root.display(),
+                        st.counters.step,
+                        path.display()
+                    )));
                 }
                 Ok(Some((h, st)))
             }

@@ -1,10 +1,10 @@
 //! `mesofrac replay DIR [--from STEP]`: recompute a stored run and verify every stored hash.
 
+use super::{Job, RunDir, load_run_scene, recorded_threads, with_threads};
+use crate::error::{Error, Result};
 use crate::replay::diff;
 use crate::replay::manifest::Manifest;
 use crate::replay::snapshot;
-use crate::error::{Error, Result};
-use super::{load_run_scene, recorded_threads, with_threads, Job, RunDir};
 use std::path::{Path, PathBuf};
 
 /// Result of a replay.
@@ -48,9 +48,13 @@ fn stored_snapshots(rd: &RunDir, scene_hash: &[u8; 32]) -> std::result::Result<V
     }
     let mut out = Vec::new();
     for (named, path) in files {
-        let (h, st) = snapshot::read(&path).map_err(|e| (if named == u64::MAX { 0 } else { named }, format!("stored snapshot {} is damaged: {e}", path.display())))?;
+        let (h, st) =
+            snapshot::read(&path).map_err(|e| (if named == u64::MAX { 0 } else { named }, format!("stored snapshot {} is damaged: {e}", path.display())))?;
         if &h.scene_hash != scene_hash {
-            return Err((st.counters.step, format!("stored snapshot {} is foreign: it belongs to another scene (its scene hash is not that of replay/scene.toml)", path.display())));
+            return Err((
+                st.counters.step,
+                format!("stored snapshot {} is foreign: it belongs to another scene (its scene hash is not that of replay/scene.toml)", path.display()),
+            ));
         }
         if named != u64::MAX && named != st.counters.step {
             return Err((named, format!("stored snapshot {} holds step {}, not the step its name says", path.display(), st.counters.step)));
@@ -69,11 +73,9 @@ fn stored_snapshots(rd: &RunDir, scene_hash: &[u8; 32]) -> std::result::Result<V
 pub fn replay(dir: &Path, from: Option<u64>, threads: usize) -> Result<ReplayOutcome> {
     let rd = RunDir::new(dir);
     let (scene, text) = load_run_scene(&rd)?;
-    let stored = Manifest::parse(
-        &crate::files::read_to_string(&rd.manifest())
-            .map_err(|e| Error::input(format!("{}: no manifest ({e})", rd.manifest().display())))?,
-    )
-    .map_err(|e| Error::input(format!("{}: {e}", rd.manifest().display())))?;
+    let stored =
+        Manifest::parse(&crate::files::read_to_string(&rd.manifest()).map_err(|e| Error::input(format!("{}: no manifest ({e})", rd.manifest().display())))?)
+            .map_err(|e| Error::input(format!("{}: {e}", rd.manifest().display())))?;
     if stored.entries.is_empty() {
         return Err(Error::input(format!("{}: the manifest is empty", rd.manifest().display())));
     }
@@ -91,8 +93,8 @@ pub fn replay(dir: &Path, from: Option<u64>, threads: usize) -> Result<ReplayOut
                 j
             }
             Some(step) => {
-                let (_, state) = snapshot_at_or_before(&rd, step, &own_hash)?
-                    .ok_or_else(|| Error::input(format!("--from {step}: no snapshot at or before that step")))?;
+                let (_, state) =
+                    snapshot_at_or_before(&rd, step, &own_hash)?.ok_or_else(|| Error::input(format!("--from {step}: no snapshot at or before that step")))?;
                 Job::from_state(scene, text, state)
             }
         };

@@ -21,8 +21,7 @@ pub const OVERLAP_TOLERANCE: f64 = 0.05;
 
 /// Reads a particle CSV; errors name the file, line and column.
 pub fn read(path: &Path) -> Result<Specimen> {
-    let text = crate::files::read_to_string(path)
-        .map_err(|e| Error::input(format!("specimen.from_csv: cannot read {}: {e}", path.display())))?;
+    let text = crate::files::read_to_string(path).map_err(|e| Error::input(format!("specimen.from_csv: cannot read {}: {e}", path.display())))?;
     parse(&text, &path.display().to_string())
 }
 
@@ -32,10 +31,7 @@ pub fn parse(text: &str, origin: &str) -> Result<Specimen> {
     let header = lines.next().ok_or_else(|| Error::input(format!("{origin}: empty file; expected header x,y,r,phase,aggregate_id")))?;
     let cols: Vec<String> = header.1.split(',').map(|c| c.trim().to_ascii_lowercase()).collect();
     if cols != ["x", "y", "r", "phase", "aggregate_id"] {
-        return Err(Error::input(format!(
-            "{origin}: line 1: header is '{}'; expected x,y,r,phase,aggregate_id",
-            header.1.trim()
-        )));
+        return Err(Error::input(format!("{origin}: line 1: header is '{}'; expected x,y,r,phase,aggregate_id", header.1.trim())));
     }
     let mut sp = Specimen::default();
     let rows = lines;
@@ -91,10 +87,7 @@ pub fn parse(text: &str, origin: &str) -> Result<Specimen> {
     sp.width = x1 - x0;
     sp.height = y1 - y0;
     if !(sp.width <= MAX_SIDE && sp.height <= MAX_SIDE) {
-        return Err(Error::input(format!(
-            "{origin}: the particles span {:.3e} x {:.3e} m; allowed: at most {MAX_SIDE} m a side",
-            sp.width, sp.height
-        )));
+        return Err(Error::input(format!("{origin}: the particles span {:.3e} x {:.3e} m; allowed: at most {MAX_SIDE} m a side", sp.width, sp.height)));
     }
     if let Some((a, b)) = first_overlap(&sp) {
         let d = ((sp.x[a] - sp.x[b]).powi(2) + (sp.y[a] - sp.y[b]).powi(2)).sqrt();

@@ -85,10 +85,7 @@ pub fn build(scene: &Scene) -> Result<Specimen> {
         let sp = csv::read(&scene.resolve(p))?;
         let limit = particle_limit(scene);
         if sp.len() as u64 > limit {
-            return Err(Error::input(format!(
-                "specimen.from_csv: {} particles; the limit is {limit} (raise it with --max-particles N)",
-                sp.len()
-            )));
+            return Err(Error::input(format!("specimen.from_csv: {} particles; the limit is {limit} (raise it with --max-particles N)", sp.len())));
         }
         return Ok(sp);
     }
@@ -111,8 +108,7 @@ pub fn levels(scene: &Scene) -> image::Levels {
 /// 4-connected aggregate region. `[specimen] width/height` are replaced by the image extent.
 pub fn from_image(scene: &Scene, path: &std::path::Path) -> Result<Specimen> {
     let (w, h, grey) = image::read_grey(path).map_err(|e| Error::input(format!("specimen.from_image: {e}")))?;
-    let img = image::classify(w, h, &grey, levels(scene), scene.specimen.image.pixel_size)
-        .map_err(|e| Error::input(format!("specimen.from_image: {e}")))?;
+    let img = image::classify(w, h, &grey, levels(scene), scene.specimen.image.pixel_size).map_err(|e| Error::input(format!("specimen.from_image: {e}")))?;
     let (ew, eh) = img.extent();
     let s = &scene.specimen;
     if !(ew <= crate::scene::MAX_SIDE && eh <= crate::scene::MAX_SIDE) {
@@ -148,21 +144,14 @@ pub fn from_image(scene: &Scene, path: &std::path::Path) -> Result<Specimen> {
 pub fn label_image(sp: &Specimen, pixel_size: f64) -> Result<image::LabelImage> {
     let (w, h) = ((sp.width / pixel_size).round(), (sp.height / pixel_size).round());
     if !(w * h <= 1e8) {
-        return Err(Error::input(format!(
-            "specimen.image.pixel_size = {pixel_size} m gives a {w} x {h} px image; allowed: at most 1e8 pixels"
-        )));
+        return Err(Error::input(format!("specimen.image.pixel_size = {pixel_size} m gives a {w} x {h} px image; allowed: at most 1e8 pixels")));
     }
     let (w, h) = (w as usize, h as usize);
     let bound: Vec<f64> = sp.aggregates.iter().map(|g| g.bounding_radius()).collect();
     Ok(image::LabelImage::rasterize(w.max(1), h.max(1), pixel_size, |x, y| {
         if sp.macropores.iter().any(|m| (x - m.x).powi(2) + (y - m.y).powi(2) < m.r * m.r) {
             image::PixelPhase::Pore
-        } else if sp
-            .aggregates
-            .iter()
-            .zip(&bound)
-            .any(|(g, &br)| (x - g.x).powi(2) + (y - g.y).powi(2) <= br * br && g.contains(x, y))
-        {
+        } else if sp.aggregates.iter().zip(&bound).any(|(g, &br)| (x - g.x).powi(2) + (y - g.y).powi(2) <= br * br && g.contains(x, y)) {
             image::PixelPhase::Aggregate
         } else {
             image::PixelPhase::Mortar
@@ -175,15 +164,8 @@ pub fn generate(scene: &Scene) -> Result<Specimen> {
     let s = &scene.specimen;
     let (w, h) = (s.width, s.height);
     let macropores = if s.macroporosity > 0.0 {
-        inclusions::place_macropores(
-            w,
-            h,
-            s.macroporosity,
-            s.macropore_diameter_min,
-            s.macropore_diameter_max,
-            &mut stream(scene.seed, 1),
-        )
-        .map_err(|e| Error::input(format!("specimen.macroporosity: {e}")))?
+        inclusions::place_macropores(w, h, s.macroporosity, s.macropore_diameter_min, s.macropore_diameter_max, &mut stream(scene.seed, 1))
+            .map_err(|e| Error::input(format!("specimen.macroporosity: {e}")))?
     } else {
         Vec::new()
     };
@@ -193,17 +175,8 @@ pub fn generate(scene: &Scene) -> Result<Specimen> {
             crate::scene::Grading::Fuller => inclusions::Grading::Fuller,
             crate::scene::Grading::Uniform => inclusions::Grading::Uniform,
         };
-        inclusions::place_aggregates(
-            w,
-            h,
-            a.area_fraction,
-            a.diameter_min,
-            a.diameter_max,
-            grading,
-            &macropores,
-            &mut stream(scene.seed, 2),
-        )
-        .map_err(|e| Error::input(format!("aggregate.area_fraction: {e}")))?
+        inclusions::place_aggregates(w, h, a.area_fraction, a.diameter_min, a.diameter_max, grading, &macropores, &mut stream(scene.seed, 2))
+            .map_err(|e| Error::input(format!("aggregate.area_fraction: {e}")))?
     } else {
         Vec::new()
     };
@@ -284,10 +257,8 @@ impl Specimen {
             counts[ph] += 1;
             parea[ph] += std::f64::consts::PI * self.r[k] * self.r[k];
         }
-        let (mut pore_area, mut agg_area): (f64, f64) = (
-            self.macropores.iter().map(|m| std::f64::consts::PI * m.r * m.r).sum(),
-            self.aggregates.iter().map(|a| a.area()).sum(),
-        );
+        let (mut pore_area, mut agg_area): (f64, f64) =
+            (self.macropores.iter().map(|m| std::f64::consts::PI * m.r * m.r).sum(), self.aggregates.iter().map(|a| a.area()).sum());
         if let Some(f) = self.pixel_fractions {
             pore_area = f[0] * area;
             agg_area = f[2] * area;
@@ -384,11 +355,6 @@ pub fn initial_state(scene: &Scene, sp: &Specimen) -> Result<State> {
     state.width = right - left;
     state.particles = p;
     state.interactions = bonds;
-    state.counters.dt = if scene.numerics.dt > 0.0 {
-        scene.numerics.dt
-    } else {
-        scene.numerics.dt_safety * timestep::stable_step(&state, &law)
-    };
+    state.counters.dt = if scene.numerics.dt > 0.0 { scene.numerics.dt } else { scene.numerics.dt_safety * timestep::stable_step(&state, &law) };
     Ok(state)
 }
-

@@ -82,28 +82,13 @@ pub fn pack_disks(width: f64, height: f64, r_min: f64, r_max: f64, rng: &mut Pcg
 }
 
 /// [`pack_disks`] plus the counters of the run (same disks, same RNG use).
-pub fn pack_disks_with_stats(
-    width: f64,
-    height: f64,
-    r_min: f64,
-    r_max: f64,
-    rng: &mut Pcg64,
-) -> (Vec<Disk>, PackStats) {
-    assert!(
-        width.is_finite() && height.is_finite() && width > 0.0 && height > 0.0,
-        "pack_disks: box must be positive and finite, got {width} x {height}"
-    );
-    assert!(
-        r_min.is_finite() && r_max.is_finite() && r_min > 0.0 && r_min <= r_max,
-        "pack_disks: need 0 < r_min <= r_max, got [{r_min}, {r_max}]"
-    );
+pub fn pack_disks_with_stats(width: f64, height: f64, r_min: f64, r_max: f64, rng: &mut Pcg64) -> (Vec<Disk>, PackStats) {
+    assert!(width.is_finite() && height.is_finite() && width > 0.0 && height > 0.0, "pack_disks: box must be positive and finite, got {width} x {height}");
+    assert!(r_min.is_finite() && r_max.is_finite() && r_min > 0.0 && r_min <= r_max, "pack_disks: need 0 < r_min <= r_max, got [{r_min}, {r_max}]");
     let mut stats = PackStats::default();
     let all = advance_front(width, height, r_min, r_max, rng, &mut stats);
     stats.front_disks = all.len();
-    let mut disks: Vec<Disk> = all
-        .into_iter()
-        .filter(|d| d.x - d.r >= 0.0 && d.x + d.r <= width && d.y - d.r >= 0.0 && d.y + d.r <= height)
-        .collect();
+    let mut disks: Vec<Disk> = all.into_iter().filter(|d| d.x - d.r >= 0.0 && d.x + d.r <= width && d.y - d.r >= 0.0 && d.y + d.r <= height).collect();
     stats.discarded = stats.front_disks - disks.len();
     stats.wall_fill = fill_walls(&mut disks, width, height, r_min, r_max, rng);
     (disks, stats)
@@ -344,15 +329,7 @@ impl FrontPacker {
     /// Feng et al.'s placement with radius `r` at the pocket after `a0`: place tangent to (A, B);
     /// on overlap with front disks cut the front back to the nearest one and retry. Returns false
     /// (nothing placed) if the disk hits a disk behind the front or the front would degenerate.
-    fn place_resolving(
-        &mut self,
-        a0: usize,
-        mut r: f64,
-        r_min: f64,
-        r_max: f64,
-        rng: &mut Pcg64,
-        stats: &mut PackStats,
-    ) -> bool {
+    fn place_resolving(&mut self, a0: usize, mut r: f64, r_min: f64, r_max: f64, rng: &mut Pcg64, stats: &mut PackStats) -> bool {
         let (mut a, mut b) = (a0, self.front.next[a0] as usize);
         let mut hits: Vec<usize> = Vec::with_capacity(8);
         loop {
@@ -411,14 +388,7 @@ impl FrontPacker {
 
 /// Phase 1: the advancing front over the box plus a margin. Returns every placed disk in creation
 /// order (including disks crossing or outside the walls).
-fn advance_front(
-    width: f64,
-    height: f64,
-    r_min: f64,
-    r_max: f64,
-    rng: &mut Pcg64,
-    stats: &mut PackStats,
-) -> Vec<Disk> {
+fn advance_front(width: f64, height: f64, r_min: f64, r_max: f64, rng: &mut Pcg64, stats: &mut PackStats) -> Vec<Disk> {
     // Centres stay within 3 r_max of the box (a new disk touches an active one, which reaches
     // into the box); the grid clamps anything beyond, which costs only speed.
     let m = 4.0 * r_max;
@@ -495,14 +465,7 @@ const FILL_STEPS: usize = 3;
 /// below 2 r_max; for each seed, disks tangent to (wall, seed) or (seed, neighbour) are tried with a
 /// drawn radius, then [`FILL_STEPS`] smaller ones down to `r_min`, taking the valid candidate closest
 /// to a wall. New disks near a wall become seeds. Returns the number of disks added (appended).
-fn fill_walls(
-    disks: &mut Vec<Disk>,
-    width: f64,
-    height: f64,
-    r_min: f64,
-    r_max: f64,
-    rng: &mut Pcg64,
-) -> usize {
+fn fill_walls(disks: &mut Vec<Disk>, width: f64, height: f64, r_min: f64, r_max: f64, rng: &mut Pcg64) -> usize {
     let n0 = disks.len();
     let mut grid = Grid::new(0.0, 0.0, width, height, 2.0 * r_max);
     for (i, d) in disks.iter().enumerate() {
@@ -521,9 +484,7 @@ fn fill_walls(
             }
         }
     }
-    let mut queue: VecDeque<usize> = (0..disks.len())
-        .filter(|&i| bx.gap(disks[i].x, disks[i].y, 0.0) - disks[i].r < 2.0 * r_max)
-        .collect();
+    let mut queue: VecDeque<usize> = (0..disks.len()).filter(|&i| bx.gap(disks[i].x, disks[i].y, 0.0) - disks[i].r < 2.0 * r_max).collect();
     while let Some(p) = queue.pop_front() {
         loop {
             let r = uniform(rng, r_min, r_max);
@@ -669,10 +630,7 @@ mod tests {
     fn check_valid(d: &[Disk], w: f64, h: f64, r0: f64, r1: f64) -> (f64, f64) {
         assert!(!d.is_empty());
         for k in d {
-            assert!(
-                k.x - k.r >= 0.0 && k.x + k.r <= w && k.y - k.r >= 0.0 && k.y + k.r <= h,
-                "{k:?} outside"
-            );
+            assert!(k.x - k.r >= 0.0 && k.x + k.r <= w && k.y - k.r >= 0.0 && k.y + k.r <= h, "{k:?} outside");
             assert!(k.r >= r0 && k.r <= r1, "{k:?} radius out of range");
         }
         let (mut touching, mut worst_overlap, mut worst_touch) = (0usize, 0.0f64, 0.0f64);
@@ -808,9 +766,7 @@ mod tests {
 
     #[test]
     fn deterministic_by_seed() {
-        let bits = |d: &[Disk]| {
-            d.iter().flat_map(|k| [k.x.to_bits(), k.y.to_bits(), k.r.to_bits()]).collect::<Vec<_>>()
-        };
+        let bits = |d: &[Disk]| d.iter().flat_map(|k| [k.x.to_bits(), k.y.to_bits(), k.r.to_bits()]).collect::<Vec<_>>();
         let (a, _) = pack(0.012, 0.01, 0.125e-3, 0.25e-3, 99);
         let (b, _) = pack(0.012, 0.01, 0.125e-3, 0.25e-3, 99);
         let (c, _) = pack(0.012, 0.01, 0.125e-3, 0.25e-3, 100);

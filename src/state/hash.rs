@@ -31,11 +31,7 @@ pub fn with_state_bytes<R>(s: &State, f: impl FnOnce(&[u8]) -> R) -> R {
 
 /// blake3 of bytes (rayon mode for large inputs; same digest as the serial hash).
 pub fn digest(bytes: &[u8]) -> blake3::Hash {
-    if bytes.len() >= 1 << 20 {
-        blake3::Hasher::new().update_rayon(bytes).finalize()
-    } else {
-        blake3::hash(bytes)
-    }
+    if bytes.len() >= 1 << 20 { blake3::Hasher::new().update_rayon(bytes).finalize() } else { blake3::hash(bytes) }
 }
 
 /// Hex blake3 of the archived state.

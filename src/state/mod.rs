@@ -18,7 +18,7 @@ pub mod plates;
 
 pub use clumps::Clumps;
 pub use interactions::{BondClass, Interactions, Kind};
-pub use particles::{Particles, Phase, NO_CLUMP};
+pub use particles::{NO_CLUMP, Particles, Phase};
 pub use plates::Plates;
 
 /// Layout tag of the archived state; bump whenever a field is added, removed or reordered.
@@ -291,11 +291,22 @@ impl State {
         let n = p.len();
         let bad = |m: String| Err(m);
         for (name, len) in [
-            ("y", p.y.len()), ("theta", p.theta.len()), ("vx", p.vx.len()), ("vy", p.vy.len()),
-            ("omega", p.omega.len()), ("radius", p.radius.len()), ("mass", p.mass.len()),
-            ("inertia", p.inertia.len()), ("fixity", p.fixity.len()), ("clump", p.clump.len()),
-            ("x_ref", p.x_ref.len()), ("y_ref", p.y_ref.len()), ("phase", p.phase.len()),
-            ("aggregate", p.aggregate.len()), ("x0", p.x0.len()), ("y0", p.y0.len()),
+            ("y", p.y.len()),
+            ("theta", p.theta.len()),
+            ("vx", p.vx.len()),
+            ("vy", p.vy.len()),
+            ("omega", p.omega.len()),
+            ("radius", p.radius.len()),
+            ("mass", p.mass.len()),
+            ("inertia", p.inertia.len()),
+            ("fixity", p.fixity.len()),
+            ("clump", p.clump.len()),
+            ("x_ref", p.x_ref.len()),
+            ("y_ref", p.y_ref.len()),
+            ("phase", p.phase.len()),
+            ("aggregate", p.aggregate.len()),
+            ("x0", p.x0.len()),
+            ("y0", p.y0.len()),
         ] {
             if len != n {
                 return bad(format!("particles.{name} has {len} entries, particles.x has {n}"));
@@ -307,9 +318,15 @@ impl State {
         let c = &self.interactions;
         let m = c.len();
         for (name, len) in [
-            ("j", c.j.len()), ("kind", c.kind.len()), ("class", c.class.len()), ("d_ref", c.d_ref.len()),
-            ("shear_force", c.shear_force.len()), ("kn", c.kn.len()), ("ks", c.ks.len()),
-            ("tensile_limit", c.tensile_limit.len()), ("shear_limit", c.shear_limit.len()),
+            ("j", c.j.len()),
+            ("kind", c.kind.len()),
+            ("class", c.class.len()),
+            ("d_ref", c.d_ref.len()),
+            ("shear_force", c.shear_force.len()),
+            ("kn", c.kn.len()),
+            ("ks", c.ks.len()),
+            ("tensile_limit", c.tensile_limit.len()),
+            ("shear_limit", c.shear_limit.len()),
         ] {
             if len != m {
                 return bad(format!("interactions.{name} has {len} entries, interactions.i has {m}"));
@@ -349,7 +366,10 @@ impl State {
         let f = &self.fluid;
         if !f.pressure.is_empty() {
             let nc = f.network.n_cells();
-            if [f.water_mass.len(), f.air_mass.len(), f.pressure.len(), f.cavitated.len(), f.volume.len(), f.volume_floor.len(), f.dp_warm.len()].iter().any(|&l| l != nc) {
+            if [f.water_mass.len(), f.air_mass.len(), f.pressure.len(), f.cavitated.len(), f.volume.len(), f.volume_floor.len(), f.dp_warm.len()]
+                .iter()
+                .any(|&l| l != nc)
+            {
                 return bad("the fluid state does not match its network".into());
             }
             f.network.validate(n)?;

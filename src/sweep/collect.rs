@@ -139,8 +139,7 @@ impl Report {
 /// Reads DIR/plan.json.
 pub fn read_plan(dir: &Path) -> Result<Plan> {
     let p = dir.join("plan.json");
-    let text = std::fs::read_to_string(&p)
-        .map_err(|e| Error::input(format!("{}: not a sweep directory (no plan.json: {e})", dir.display())))?;
+    let text = std::fs::read_to_string(&p).map_err(|e| Error::input(format!("{}: not a sweep directory (no plan.json: {e})", dir.display())))?;
     serde_json::from_str(&text).map_err(|e| Error::input(format!("{}: {e}", p.display())))
 }
 
@@ -149,9 +148,7 @@ pub fn read_plan(dir: &Path) -> Result<Plan> {
 fn read_summary(v: &serde_json::Value) -> CaseResult {
     let g = |k: &str| v[k].as_f64().filter(|x| x.is_finite() && *x > 0.0);
     let u = |k: &str| v[k].as_u64().unwrap_or(0);
-    let why = |present: bool, k: &str| {
-        (!present).then(|| v[k].as_str().map_or_else(|| format!("summary.json gives no value and no `{k}`"), str::to_string))
-    };
+    let why = |present: bool, k: &str| (!present).then(|| v[k].as_str().map_or_else(|| format!("summary.json gives no value and no `{k}`"), str::to_string));
     let strength = g("strength_mpa");
     let modulus = g("modulus_gpa");
     CaseResult {
@@ -343,7 +340,25 @@ fn write_tables(dir: &Path, r: &Report) -> Result<()> {
     };
     let mut csv = head(
         &["index", "id", "kind", "seed"],
-        &["reference_keys", "status", "strength_mpa", "strain_at_peak", "modulus_gpa", "broken_itz", "broken_mortar", "broken_aggregate", "steps", "wall_seconds", "max_pore_pressure_mpa", "reference_case", "reference_strength_mpa", "dif", "final_state_hash", "strength_reason", "modulus_reason"],
+        &[
+            "reference_keys",
+            "status",
+            "strength_mpa",
+            "strain_at_peak",
+            "modulus_gpa",
+            "broken_itz",
+            "broken_mortar",
+            "broken_aggregate",
+            "steps",
+            "wall_seconds",
+            "max_pore_pressure_mpa",
+            "reference_case",
+            "reference_strength_mpa",
+            "dif",
+            "final_state_hash",
+            "strength_reason",
+            "modulus_reason",
+        ],
     );
     for (k, c) in p.cases.iter().enumerate() {
         let mut f: Vec<String> = vec![k.to_string(), c.id.clone(), kind(c).into(), c.seed.to_string()];
@@ -380,7 +395,24 @@ fn write_tables(dir: &Path, r: &Report) -> Result<()> {
     atomic_write(&dir.join("results.csv"), csv.as_bytes())?;
     let mut pcsv = head(
         &["kind"],
-        &["reference_keys", "seeds", "done", "with_strength", "strength_mpa_mean", "strength_mpa_std", "strain_at_peak_mean", "strain_at_peak_std", "modulus_gpa_mean", "modulus_gpa_std", "dif_mean", "dif_std", "reference", "reference_strength_mpa_mean", "reference_strength_mpa_std", "wall_seconds"],
+        &[
+            "reference_keys",
+            "seeds",
+            "done",
+            "with_strength",
+            "strength_mpa_mean",
+            "strength_mpa_std",
+            "strain_at_peak_mean",
+            "strain_at_peak_std",
+            "modulus_gpa_mean",
+            "modulus_gpa_std",
+            "dif_mean",
+            "dif_std",
+            "reference",
+            "reference_strength_mpa_mean",
+            "reference_strength_mpa_std",
+            "wall_seconds",
+        ],
     );
     for pt in &r.points {
         let c = &p.cases[pt.cases[0]];
@@ -405,10 +437,20 @@ fn write_tables(dir: &Path, r: &Report) -> Result<()> {
 
 fn markdown(r: &Report) -> String {
     let p = &r.plan;
-    let mut md = format!("# {}\n\nSweep file `{}`, base scene `{}`, seeds {:?}.\n\nDIF reference: {}.\n\n", p.name, p.sweep_file, p.base_scene, p.seeds, p.reference.describe());
+    let mut md = format!(
+        "# {}\n\nSweep file `{}`, base scene `{}`, seeds {:?}.\n\nDIF reference: {}.\n\n",
+        p.name,
+        p.sweep_file,
+        p.base_scene,
+        p.seeds,
+        p.reference.describe()
+    );
     md.push_str("## Points (mean ± sample standard deviation over the seeds)\n\n");
     let heads: Vec<&str> = p.axes.iter().map(|a| a.as_str()).collect();
-    md.push_str(&format!("| {}kind | seeds done | f_c MPa | strain at peak % | E GPa | DIF | reference | reference f_c MPa | wall s |\n", heads.iter().map(|h| format!("{h} | ")).collect::<String>()));
+    md.push_str(&format!(
+        "| {}kind | seeds done | f_c MPa | strain at peak % | E GPa | DIF | reference | reference f_c MPa | wall s |\n",
+        heads.iter().map(|h| format!("{h} | ")).collect::<String>()
+    ));
     md.push_str(&format!("|{}\n", "---|".repeat(heads.len() + 9)));
     for pt in &r.points {
         let c = &p.cases[pt.cases[0]];

@@ -57,7 +57,10 @@ pub enum Outcome {
     /// Continued from the snapshot at this step.
     Resumed(u64),
     /// Stopped by this signal at the end of this step, records written; resumable.
-    Interrupted { step: u64, signal: i32 },
+    Interrupted {
+        step: u64,
+        signal: i32,
+    },
     Failed(String),
 }
 
@@ -108,10 +111,7 @@ pub fn status(dir: &Path, text: &str) -> Result<Status> {
     let rd = RunDir::new(dir);
     match std::fs::read_to_string(rd.scene()) {
         Ok(stored) if stored != text => {
-            return Err(Error::input(format!(
-                "{}: holds a run of another scene than this sweep's case; remove it or pass --force",
-                dir.display()
-            )));
+            return Err(Error::input(format!("{}: holds a run of another scene than this sweep's case; remove it or pass --force", dir.display())));
         }
         Ok(_) => {}
         Err(_) => return Ok(Status::Fresh),
@@ -166,11 +166,7 @@ pub fn work_estimate(s: &Scene) -> f64 {
     let r = 0.5 * (sp.radius_min + sp.radius_max);
     let particles = 0.85 * sp.width * sp.height / (std::f64::consts::PI * r * r);
     let m = &s.materials.mortar;
-    let dt = if s.numerics.dt > 0.0 {
-        s.numerics.dt
-    } else {
-        s.numerics.dt_safety * sp.radius_min * (4.2 * s.particle_density() / (4.0 * m.young)).sqrt()
-    };
+    let dt = if s.numerics.dt > 0.0 { s.numerics.dt } else { s.numerics.dt_safety * sp.radius_min * (4.2 * s.particle_density() / (4.0 * m.young)).sqrt() };
     let mut steps = s.loading.max_strain / (s.loading.strain_rate * dt);
     if s.loading.max_steps > 0 {
         steps = steps.min(s.loading.max_steps as f64);

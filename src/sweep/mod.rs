@@ -76,9 +76,7 @@ fn prepare_out(out: &Path, plan: &plan::Plan, force: bool) -> Result<()> {
 /// Case directories under `out/cases/` that are not in the plan (kept, reported).
 fn strays(out: &Path, plan: &plan::Plan) -> usize {
     let ids: std::collections::BTreeSet<&str> = plan.cases.iter().map(|c| c.id.as_str()).collect();
-    std::fs::read_dir(out.join("cases"))
-        .map(|r| r.flatten().filter(|e| !ids.contains(e.file_name().to_string_lossy().as_ref())).count())
-        .unwrap_or(0)
+    std::fs::read_dir(out.join("cases")).map(|r| r.flatten().filter(|e| !ids.contains(e.file_name().to_string_lossy().as_ref())).count()).unwrap_or(0)
 }
 
 /// `mesofrac sweep FILE --out DIR ...`; returns the exit code (1 when a case failed or is
@@ -88,10 +86,10 @@ pub fn sweep(file: &Path, o: &SweepOptions) -> Result<(i32, Option<collect::Repo
     let spec = spec::SweepSpec::load(file)?;
     let ex = plan::expand(&spec)?;
     let n = ex.plan.cases.len();
-    if let Some(k) = o.case {
-        if k >= n {
-            return Err(Error::input(format!("--case {k}: allowed: a case index in 0..{n} (this sweep has {n} cases)")));
-        }
+    if let Some(k) = o.case
+        && k >= n
+    {
+        return Err(Error::input(format!("--case {k}: allowed: a case index in 0..{n} (this sweep has {n} cases)")));
     }
     if let Some(s) = &o.slurm {
         // validate the settings before writing anything

@@ -236,7 +236,9 @@ fn plan_of(spec: &SweepSpec, axes: Vec<String>, cases: Vec<Case>) -> Plan {
     let reference = match &spec.reference {
         Reference::None => ReferenceInfo { kind: "none".into(), strength_mpa: None, overrides: Vec::new() },
         Reference::Given(f) => ReferenceInfo { kind: "given".into(), strength_mpa: Some(*f), overrides: Vec::new() },
-        Reference::Measured(o) => ReferenceInfo { kind: "measured".into(), strength_mpa: None, overrides: o.iter().map(|(k, v)| (k.clone(), show(v))).collect() },
+        Reference::Measured(o) => {
+            ReferenceInfo { kind: "measured".into(), strength_mpa: None, overrides: o.iter().map(|(k, v)| (k.clone(), show(v))).collect() }
+        }
     };
     let abs = |p: &std::path::Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string();
     Plan {
@@ -300,7 +302,9 @@ mod tests {
 
     #[test]
     fn zip_pairs_values() {
-        let e = expanded("\"aggregate.model\" = [\"rigid\", \"breakable\"]\n\"aggregate.strength_factor\" = [1.0, 2.0]\nzip = [[\"aggregate.model\", \"aggregate.strength_factor\"]]\n");
+        let e = expanded(
+            "\"aggregate.model\" = [\"rigid\", \"breakable\"]\n\"aggregate.strength_factor\" = [1.0, 2.0]\nzip = [[\"aggregate.model\", \"aggregate.strength_factor\"]]\n",
+        );
         assert_eq!(e.plan.cases.len(), 2);
         assert_eq!(e.plan.cases[1].values, vec!["breakable", "2"]);
     }

@@ -110,7 +110,14 @@ mod tests {
         let o = SlurmOptions { partition: Some("short".into()), time: Some("0:30:00".into()), cpus: 2 };
         let s = script(Path::new("/opt/m f/mesofrac"), Path::new("/w/s.toml"), Path::new("/w/out"), "fig 3", 12, &o).unwrap();
         assert!(s.starts_with("#!/bin/bash\n"));
-        for l in ["#SBATCH --array=0-11", "#SBATCH --cpus-per-task=2", "#SBATCH --partition=short", "#SBATCH --time=0:30:00", "#SBATCH --job-name=mesofrac-fig_3", "#SBATCH --output=/w/out/slurm/%A_%a.out"] {
+        for l in [
+            "#SBATCH --array=0-11",
+            "#SBATCH --cpus-per-task=2",
+            "#SBATCH --partition=short",
+            "#SBATCH --time=0:30:00",
+            "#SBATCH --job-name=mesofrac-fig_3",
+            "#SBATCH --output=/w/out/slurm/%A_%a.out",
+        ] {
             assert!(s.lines().any(|x| x == l), "{l} missing in\n{s}");
         }
         assert!(s.contains("exec '/opt/m f/mesofrac' sweep '/w/s.toml' --out '/w/out' --case \"$SLURM_ARRAY_TASK_ID\""), "{s}");

@@ -32,6 +32,11 @@ impl Group {
     pub fn len(&self) -> usize {
         self.axes[0].values.len()
     }
+
+    /// True when the group has no value set.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
 }
 
 /// The quasi-static reference of the DIF.
@@ -154,8 +159,7 @@ impl SweepSpec {
             None => return Err(bad(file, "missing key \"scene\" (the path of the base scene, relative to the sweep file)")),
         };
         let scene_path = if scene_rel.is_absolute() { scene_rel } else { dir.join(scene_rel) };
-        let scene_text = std::fs::read_to_string(&scene_path)
-            .map_err(|e| bad(file, format!("scene = \"{}\": {e}", scene_path.display())))?;
+        let scene_text = std::fs::read_to_string(&scene_path).map_err(|e| bad(file, format!("scene = \"{}\": {e}", scene_path.display())))?;
         // the base scene must be valid on its own (its own error names its key)
         Scene::parse(&scene_text, &scene_path.display().to_string())?;
         let mut base: Table = toml::from_str(&scene_text).map_err(|e| bad(file, e.message()))?;
@@ -246,7 +250,9 @@ fn group_axes(file: &Path, top: &Table, mut axes: Vec<Axis>) -> Result<Vec<Group
     let zips = match top.get("zip") {
         None => Vec::new(),
         Some(Value::Array(a)) => a.clone(),
-        Some(v) => return Err(bad(file, format!("zip = {v}; allowed: a list of lists of axis keys, e.g. [[\"aggregate.model\", \"aggregate.strength_factor\"]]"))),
+        Some(v) => {
+            return Err(bad(file, format!("zip = {v}; allowed: a list of lists of axis keys, e.g. [[\"aggregate.model\", \"aggregate.strength_factor\"]]")));
+        }
     };
     for z in zips {
         let keys: Vec<String> = match &z {
@@ -255,16 +261,23 @@ fn group_axes(file: &Path, top: &Table, mut axes: Vec<Axis>) -> Result<Vec<Group
         };
         let mut g = Vec::new();
         for k in &keys {
-            let pos = axes.iter().position(|a| &a.key == k).ok_or_else(|| {
-                bad(file, format!("zip group {z}: \"{k}\" is not an axis of this sweep (or is in two zip groups)"))
-            })?;
+            let pos = axes
+                .iter()
+                .position(|a| &a.key == k)
+                .ok_or_else(|| bad(file, format!("zip group {z}: \"{k}\" is not an axis of this sweep (or is in two zip groups)")))?;
             g.push(axes.remove(pos));
         }
         if let Some(a) = g.iter().find(|a| a.values.len() != g[0].values.len()) {
-            return Err(bad(file, format!(
-                "zip group {z}: \"{}\" has {} values and \"{}\" has {}; allowed: lists of equal length",
-                g[0].key, g[0].values.len(), a.key, a.values.len()
-            )));
+            return Err(bad(
+                file,
+                format!(
+                    "zip group {z}: \"{}\" has {} values and \"{}\" has {}; allowed: lists of equal length",
+                    g[0].key,
+                    g[0].values.len(),
+                    a.key,
+                    a.values.len()
+                ),
+            ));
         }
         groups.push(Group { axes: g });
     }
@@ -303,7 +316,10 @@ fn parse_reference(file: &Path, top: &Table, base: &Table) -> Result<Reference> 
         Some(v) => return Err(bad(file, format!("reference = {v}; allowed: a table with strength_mpa = <MPa> or overrides = {{ ... }}"))),
     };
     if let Some(k) = t.keys().find(|k| !["strength_mpa", "overrides"].contains(&k.as_str())) {
-        return Err(bad(file, format!("reference.{k}: unknown key; allowed: strength_mpa (a given f_c in MPa) or overrides (scene keys of the reference run)")));
+        return Err(bad(
+            file,
+            format!("reference.{k}: unknown key; allowed: strength_mpa (a given f_c in MPa) or overrides (scene keys of the reference run)"),
+        ));
     }
     match (t.get("strength_mpa"), t.get("overrides")) {
         (Some(v), None) => match v.as_float().or_else(|| v.as_integer().map(|i| i as f64)) {
@@ -322,7 +338,9 @@ fn parse_reference(file: &Path, top: &Table, base: &Table) -> Result<Reference> 
             scene_from_table(&t).map_err(|m| bad(file, format!("reference.overrides: {m}")))?;
             Ok(Reference::Measured(list))
         }
-        (None, Some(v)) => Err(bad(file, format!("reference.overrides = {v}; allowed: a non-empty table of scene keys, e.g. {{ \"loading.strain_rate\" = 1.0 }}"))),
+        (None, Some(v)) => {
+            Err(bad(file, format!("reference.overrides = {v}; allowed: a non-empty table of scene keys, e.g. {{ \"loading.strain_rate\" = 1.0 }}")))
+        }
         (Some(_), Some(_)) => Err(bad(file, "reference: give strength_mpa or overrides, not both")),
         (None, None) => Err(bad(file, "reference: give strength_mpa = <MPa> or overrides = { ... }")),
     }

@@ -37,13 +37,7 @@ pub fn stdout(o: &Output) -> String {
 /// test fails as a hang (the limits are generous: these are hang detectors, not speed bars).
 pub fn mesofrac_within(args: &[&str], limit: std::time::Duration) -> Output {
     use std::process::Stdio;
-    let mut child = Command::new(exe())
-        .args(args)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("run mesofrac");
+    let mut child = Command::new(exe()).args(args).stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("run mesofrac");
     let t0 = std::time::Instant::now();
     loop {
         if child.try_wait().expect("wait").is_some() {

@@ -1,5 +1,5 @@
 use super::super::forces::volume_rates;
-use super::super::mesh::{fluid_area, BOUNDARY_LEFT, BOUNDARY_OUTLINE, BOUNDARY_RIGHT};
+use super::super::mesh::{BOUNDARY_LEFT, BOUNDARY_OUTLINE, BOUNDARY_RIGHT, fluid_area};
 use super::super::testutil::*;
 use super::*;
 

@@ -79,24 +79,13 @@ impl Cells<'_> {
 
 /// Particles (or any point cloud) at `(x, y)` m as VTK_VERTEX cells, z = 0, with
 /// `point_data` arrays per point.
-pub fn write_points_vtu(
-    path: &Path,
-    x: &[f64],
-    y: &[f64],
-    point_data: &[PointData],
-) -> io::Result<()> {
+pub fn write_points_vtu(path: &Path, x: &[f64], y: &[f64], point_data: &[PointData]) -> io::Result<()> {
     write_vtu(path, x, y, Cells::Vertices, point_data, &[])
 }
 
 /// Segments between the points `(x, y)` m (e.g. bonds between particle centres)
 /// as VTK_LINE cells, with `cell_data` arrays per line.
-pub fn write_lines_vtu(
-    path: &Path,
-    x: &[f64],
-    y: &[f64],
-    lines: &[[u32; 2]],
-    cell_data: &[PointData],
-) -> io::Result<()> {
+pub fn write_lines_vtu(path: &Path, x: &[f64], y: &[f64], lines: &[[u32; 2]], cell_data: &[PointData]) -> io::Result<()> {
     write_vtu(path, x, y, Cells::Lines(lines), &[], cell_data)
 }
 
@@ -105,18 +94,8 @@ pub fn write_lines_vtu(
 /// `polys_points[polys_offsets[i-1]..polys_offsets[i]]` (VTK convention: offsets are
 /// end positions, without a leading 0; the first polygon starts at 0); each polygon
 /// needs at least 3 points.
-pub fn write_polygons_vtu(
-    path: &Path,
-    x: &[f64],
-    y: &[f64],
-    polys_offsets: &[u32],
-    polys_points: &[u32],
-    cell_data: &[PointData],
-) -> io::Result<()> {
-    let cells = Cells::Polygons {
-        offsets: polys_offsets,
-        points: polys_points,
-    };
+pub fn write_polygons_vtu(path: &Path, x: &[f64], y: &[f64], polys_offsets: &[u32], polys_points: &[u32], cell_data: &[PointData]) -> io::Result<()> {
+    let cells = Cells::Polygons { offsets: polys_offsets, points: polys_points };
     write_vtu(path, x, y, cells, &[], cell_data)
 }
 
@@ -124,26 +103,14 @@ pub fn write_polygons_vtu(
 /// slider. Times must be finite.
 pub fn write_pvd(path: &Path, entries: &[PvdEntry]) -> io::Result<()> {
     if let Some(e) = entries.iter().find(|e| !e.time.is_finite()) {
-        return Err(invalid(format!(
-            "pvd entry {:?} has non-finite time {}",
-            e.file, e.time
-        )));
+        return Err(invalid(format!("pvd entry {:?} has non-finite time {}", e.file, e.time)));
     }
     write_atomic(path, |w| {
         writeln!(w, "<?xml version=\"1.0\"?>")?;
-        writeln!(
-            w,
-            "<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">"
-        )?;
+        writeln!(w, "<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">")?;
         writeln!(w, "  <Collection>")?;
         for e in entries {
-            writeln!(
-                w,
-                "    <DataSet timestep=\"{:e}\" group=\"\" part=\"{}\" file=\"{}\"/>",
-                e.time,
-                e.part,
-                escape(&e.file)
-            )?;
+            writeln!(w, "    <DataSet timestep=\"{:e}\" group=\"\" part=\"{}\" file=\"{}\"/>", e.time, e.part, escape(&e.file))?;
         }
         writeln!(w, "  </Collection>")?;
         writeln!(w, "</VTKFile>")
@@ -155,25 +122,13 @@ fn invalid(msg: String) -> io::Error {
 }
 
 /// Checks the inputs, so that a bad call fails before anything is written.
-fn validate(
-    x: &[f64],
-    y: &[f64],
-    cells: &Cells,
-    point_data: &[PointData],
-    cell_data: &[PointData],
-) -> io::Result<()> {
+fn validate(x: &[f64], y: &[f64], cells: &Cells, point_data: &[PointData], cell_data: &[PointData]) -> io::Result<()> {
     if x.len() != y.len() {
-        return Err(invalid(format!(
-            "x has {} values, y has {}",
-            x.len(),
-            y.len()
-        )));
+        return Err(invalid(format!("x has {} values, y has {}", x.len(), y.len())));
     }
     let n = x.len();
     if n > u32::MAX as usize {
-        return Err(invalid(format!(
-            "{n} points is more than u32 indices allow"
-        )));
+        return Err(invalid(format!("{n} points is more than u32 indices allow")));
     }
     validate_cells(cells, n)?;
     validate_arrays(point_data, cell_data, n, cells.count(n))
@@ -182,13 +137,7 @@ fn validate(
 /// Every point index of every cell is below n, and the polygon offsets are consistent.
 fn validate_cells(cells: &Cells, n: usize) -> io::Result<()> {
     let check_index = |i: u32, cell: usize| {
-        if (i as usize) < n {
-            Ok(())
-        } else {
-            Err(invalid(format!(
-                "cell {cell} uses point {i}, but there are {n} points"
-            )))
-        }
+        if (i as usize) < n { Ok(()) } else { Err(invalid(format!("cell {cell} uses point {i}, but there are {n} points"))) }
     };
     match cells {
         Cells::Vertices => {}
@@ -209,18 +158,12 @@ fn validate_cells(cells: &Cells, n: usize) -> io::Result<()> {
                     )));
                 }
                 if end > points.len() {
-                    return Err(invalid(format!(
-                        "polygon {c} ends at {end}, past the {} point indices",
-                        points.len()
-                    )));
+                    return Err(invalid(format!("polygon {c} ends at {end}, past the {} point indices", points.len())));
                 }
                 start = end;
             }
             if start != points.len() {
-                return Err(invalid(format!(
-                    "offsets end at {start}, but there are {} point indices",
-                    points.len()
-                )));
+                return Err(invalid(format!("offsets end at {start}, but there are {} point indices", points.len())));
             }
             for (c, w) in offsets.iter().enumerate() {
                 let s = if c == 0 { 0 } else { offsets[c - 1] as usize };
@@ -241,54 +184,30 @@ fn validate_arrays(point_data: &[PointData], cell_data: &[PointData], n: usize, 
                 return Err(invalid(format!("{what} data array {i} has no name")));
             }
             if arrays[..i].iter().any(|b| b.name == a.name) {
-                return Err(invalid(format!(
-                    "{what} data array name {:?} is used twice",
-                    a.name
-                )));
+                return Err(invalid(format!("{what} data array name {:?} is used twice", a.name)));
             }
             if a.components == 0 || a.values.len() != count * a.components as usize {
-                return Err(invalid(format!(
-                    "{what} data {:?}: {} values for {count} {what}s x {} components",
-                    a.name,
-                    a.values.len(),
-                    a.components
-                )));
+                return Err(invalid(format!("{what} data {:?}: {} values for {count} {what}s x {} components", a.name, a.values.len(), a.components)));
             }
         }
     }
     Ok(())
 }
 
-fn write_vtu(
-    path: &Path,
-    x: &[f64],
-    y: &[f64],
-    cells: Cells,
-    point_data: &[PointData],
-    cell_data: &[PointData],
-) -> io::Result<()> {
+fn write_vtu(path: &Path, x: &[f64], y: &[f64], cells: Cells, point_data: &[PointData], cell_data: &[PointData]) -> io::Result<()> {
     validate(x, y, &cells, point_data, cell_data)?;
     let n = x.len();
     let nc = cells.count(n);
     write_atomic(path, |w| {
         writeln!(w, "<?xml version=\"1.0\"?>")?;
-        writeln!(
-            w,
-            "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">"
-        )?;
+        writeln!(w, "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">")?;
         writeln!(w, "  <UnstructuredGrid>")?;
-        writeln!(
-            w,
-            "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{nc}\">"
-        )?;
+        writeln!(w, "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{nc}\">")?;
         write_data_section(w, "PointData", point_data)?;
         write_data_section(w, "CellData", cell_data)?;
 
         writeln!(w, "      <Points>")?;
-        writeln!(
-            w,
-            "        <DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">"
-        )?;
+        writeln!(w, "        <DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">")?;
         let mut line = String::new();
         for (&xi, &yi) in x.iter().zip(y) {
             line.clear();
@@ -303,20 +222,14 @@ fn write_vtu(
         writeln!(w, "      </Points>")?;
 
         writeln!(w, "      <Cells>")?;
-        writeln!(
-            w,
-            "        <DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">"
-        )?;
+        writeln!(w, "        <DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">")?;
         match &cells {
             Cells::Vertices => write_ints(w, 0..n as u64)?,
             Cells::Lines(lines) => write_ints(w, lines.iter().flatten().map(|&i| i as u64))?,
             Cells::Polygons { points, .. } => write_ints(w, points.iter().map(|&i| i as u64))?,
         }
         writeln!(w, "        </DataArray>")?;
-        writeln!(
-            w,
-            "        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">"
-        )?;
+        writeln!(w, "        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">")?;
         let cell_type = match &cells {
             Cells::Vertices => {
                 write_ints(w, 1..=n as u64)?;
@@ -332,10 +245,7 @@ fn write_vtu(
             }
         };
         writeln!(w, "        </DataArray>")?;
-        writeln!(
-            w,
-            "        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">"
-        )?;
+        writeln!(w, "        <DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">")?;
         write_ints(w, std::iter::repeat_n(cell_type as u64, nc))?;
         writeln!(w, "        </DataArray>")?;
         writeln!(w, "      </Cells>")?;
@@ -353,12 +263,7 @@ fn write_data_section(w: &mut impl Write, tag: &str, arrays: &[PointData]) -> io
     writeln!(w, "      <{tag}>")?;
     let mut line = String::new();
     for a in arrays {
-        writeln!(
-            w,
-            "        <DataArray type=\"Float64\" Name=\"{}\" NumberOfComponents=\"{}\" format=\"ascii\">",
-            escape(a.name),
-            a.components
-        )?;
+        writeln!(w, "        <DataArray type=\"Float64\" Name=\"{}\" NumberOfComponents=\"{}\" format=\"ascii\">", escape(a.name), a.components)?;
         for tuple in a.values.chunks_exact(a.components as usize) {
             line.clear();
             line.push_str("          ");

@@ -5,20 +5,13 @@
 use super::*;
 
 pub(super) fn unescape(s: &str) -> String {
-    s.replace("&lt;", "<")
-        .replace("&gt;", ">")
-        .replace("&quot;", "\"")
-        .replace("&apos;", "'")
-        .replace("&amp;", "&")
+    s.replace("&lt;", "<").replace("&gt;", ">").replace("&quot;", "\"").replace("&apos;", "'").replace("&amp;", "&")
 }
 
 /// The XML tags of `text` (contents between `<` and `>`), skipping the `<?xml ?>`
 /// declaration and comments. Enough for the files written here, not a full parser.
 pub(super) fn tags(text: &str) -> impl Iterator<Item = &str> {
-    text.split('<')
-        .skip(1)
-        .filter_map(|t| t.split_once('>').map(|(tag, _)| tag))
-        .filter(|t| !t.starts_with('?') && !t.starts_with('!'))
+    text.split('<').skip(1).filter_map(|t| t.split_once('>').map(|(tag, _)| tag)).filter(|t| !t.starts_with('?') && !t.starts_with('!'))
 }
 
 /// Value of attribute `key` in the tag contents `tag`.
@@ -53,15 +46,11 @@ pub fn read_vtu_summary(path: &Path) -> io::Result<VtuSummary> {
     }
     let mut section = Section::None;
     for tag in tags(&text) {
-        let name = tag
-            .split(|c: char| c.is_whitespace() || c == '/')
-            .next()
-            .unwrap_or("");
+        let name = tag.split(|c: char| c.is_whitespace() || c == '/').next().unwrap_or("");
         let self_closing = tag.trim_end().ends_with('/');
         let count = |key: &str| -> io::Result<usize> {
             let v = attr(tag, key).ok_or_else(|| bad_data(format!("<Piece> without {key}")))?;
-            v.parse()
-                .map_err(|_| bad_data(format!("{key}=\"{v}\" is not a count")))
+            v.parse().map_err(|_| bad_data(format!("{key}=\"{v}\" is not a count")))
         };
         match name {
             "Piece" => {
@@ -94,18 +83,13 @@ pub fn read_pvd(path: &Path) -> io::Result<Vec<PvdEntry>> {
     let text = fs::read_to_string(path)?;
     let mut entries = Vec::new();
     for tag in tags(&text).filter(|t| t.starts_with("DataSet")) {
-        let get =
-            |key: &str| attr(tag, key).ok_or_else(|| bad_data(format!("<DataSet> without {key}")));
+        let get = |key: &str| attr(tag, key).ok_or_else(|| bad_data(format!("<DataSet> without {key}")));
         let time = get("timestep")?;
         let part = get("part").unwrap_or("0");
         entries.push(PvdEntry {
-            time: time
-                .parse()
-                .map_err(|_| bad_data(format!("timestep=\"{time}\" is not a number")))?,
+            time: time.parse().map_err(|_| bad_data(format!("timestep=\"{time}\" is not a number")))?,
             file: unescape(get("file")?),
-            part: part
-                .parse()
-                .map_err(|_| bad_data(format!("part=\"{part}\" is not a number")))?,
+            part: part.parse().map_err(|_| bad_data(format!("part=\"{part}\" is not a number")))?,
         });
     }
     Ok(entries)

@@ -26,9 +26,7 @@ fn point_coords(text: &str) -> Vec<f64> {
     let start = text.find("<Points>").unwrap();
     let body = &text[start..];
     let body = &body[body.find("ascii\">").unwrap() + 7..body.find("</DataArray>").unwrap()];
-    body.split_whitespace()
-        .map(|t| t.parse().unwrap())
-        .collect()
+    body.split_whitespace().map(|t| t.parse().unwrap()).collect()
 }
 
 #[test]
@@ -39,23 +37,9 @@ fn points_round_trip() {
     let y = [0.0, 1e-3, f64::MAX, -0.0];
     let r = [1e-3, 2e-3, 3e-3, 4e-3];
     let v = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0];
-    let data = [
-        PointData {
-            name: "radius",
-            components: 1,
-            values: &r,
-        },
-        PointData {
-            name: "velocity <m/s>",
-            components: 2,
-            values: &v,
-        },
-    ];
+    let data = [PointData { name: "radius", components: 1, values: &r }, PointData { name: "velocity <m/s>", components: 2, values: &v }];
     write_points_vtu(&path, &x, &y, &data).unwrap();
-    let names: Vec<_> = fs::read_dir(&dir.0)
-        .unwrap()
-        .map(|e| e.unwrap().file_name())
-        .collect();
+    let names: Vec<_> = fs::read_dir(&dir.0).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(names, ["particles_0001.vtu"], "no temporary left");
     let s = read_vtu_summary(&path).unwrap();
     assert_eq!(s.num_points, 4);
@@ -85,48 +69,26 @@ fn lines_and_polygons_round_trip() {
     let state = [0.0, 1.0, 0.0, f64::NAN, 2.0];
     let force = [0.0; 10];
     let path = dir.0.join("bonds.vtu");
-    let data = [
-        PointData {
-            name: "broken",
-            components: 1,
-            values: &state,
-        },
-        PointData {
-            name: "force",
-            components: 2,
-            values: &force,
-        },
-    ];
+    let data = [PointData { name: "broken", components: 1, values: &state }, PointData { name: "force", components: 2, values: &force }];
     write_lines_vtu(&path, &x, &y, &lines, &data).unwrap();
     let s = read_vtu_summary(&path).unwrap();
     assert_eq!((s.num_points, s.num_cells), (5, 5));
     assert!(s.point_arrays.is_empty());
     assert_eq!(s.cell_arrays, ["broken", "force"]);
     let text = fs::read_to_string(&path).unwrap();
-    assert!(
-        text.contains("\n          3 3 3 3 3\n"),
-        "five VTK_LINE types"
-    );
+    assert!(text.contains("\n          3 3 3 3 3\n"), "five VTK_LINE types");
     assert!(text.contains("\n          2 4 6 8 10\n"), "offsets");
 
     let path = dir.0.join("pores.vtu");
     let offsets = [4, 7];
     let points = [0, 1, 2, 3, 1, 4, 2];
     let p = [1e5, 2e5];
-    let data = [PointData {
-        name: "pressure",
-        components: 1,
-        values: &p,
-    }];
+    let data = [PointData { name: "pressure", components: 1, values: &p }];
     write_polygons_vtu(&path, &x, &y, &offsets, &points, &data).unwrap();
     let s = read_vtu_summary(&path).unwrap();
     assert_eq!((s.num_points, s.num_cells), (5, 2));
     assert_eq!(s.cell_arrays, ["pressure"]);
-    assert!(
-        fs::read_to_string(&path)
-            .unwrap()
-            .contains("\n          7 7\n")
-    );
+    assert!(fs::read_to_string(&path).unwrap().contains("\n          7 7\n"));
 }
 
 #[test]
@@ -136,25 +98,10 @@ fn bad_input_is_rejected_and_nothing_written() {
     let x = [0.0, 1.0, 2.0];
     let y = [0.0, 1.0, 2.0];
     let two = [1.0, 2.0];
-    let short = [PointData {
-        name: "a",
-        components: 1,
-        values: &two,
-    }];
+    let short = [PointData { name: "a", components: 1, values: &two }];
     assert!(write_points_vtu(&path, &x, &y[..2], &[]).is_err());
     assert!(write_points_vtu(&path, &x, &y, &short).is_err());
-    let dup = [
-        PointData {
-            name: "a",
-            components: 1,
-            values: &x,
-        },
-        PointData {
-            name: "a",
-            components: 1,
-            values: &y,
-        },
-    ];
+    let dup = [PointData { name: "a", components: 1, values: &x }, PointData { name: "a", components: 1, values: &y }];
     assert!(write_points_vtu(&path, &x, &y, &dup).is_err());
     assert!(write_lines_vtu(&path, &x, &y, &[[0, 3]], &[]).is_err());
     // Leading-0 (CSR style) offsets, too-small polygon, offsets not covering all points.
@@ -163,10 +110,7 @@ fn bad_input_is_rejected_and_nothing_written() {
     assert!(write_polygons_vtu(&path, &x, &y, &[3], &[0, 1, 2, 0], &[]).is_err());
     assert!(write_polygons_vtu(&path, &x, &y, &[3], &[0, 1, 5], &[]).is_err());
     assert!(!path.exists());
-    assert!(
-        fs::read_dir(&dir.0).unwrap().next().is_none(),
-        "no temporary left"
-    );
+    assert!(fs::read_dir(&dir.0).unwrap().next().is_none(), "no temporary left");
     assert!(read_vtu_summary(&path).is_err());
 }
 
@@ -176,18 +120,7 @@ fn pvd_lists_the_files() {
     let entries: Vec<PvdEntry> = (0..3)
         .flat_map(|i| {
             let t = i as f64 * 1e-5;
-            [
-                PvdEntry {
-                    time: t,
-                    file: format!("particles_{i:04}.vtu"),
-                    part: 0,
-                },
-                PvdEntry {
-                    time: t,
-                    file: format!("bonds_{i:04}.vtu"),
-                    part: 1,
-                },
-            ]
+            [PvdEntry { time: t, file: format!("particles_{i:04}.vtu"), part: 0 }, PvdEntry { time: t, file: format!("bonds_{i:04}.vtu"), part: 1 }]
         })
         .collect();
     let path = dir.0.join("run.pvd");
@@ -197,10 +130,6 @@ fn pvd_lists_the_files() {
         assert!(text.contains(&format!("file=\"{}\"", e.file)));
     }
     assert_eq!(read_pvd(&path).unwrap(), entries);
-    let bad = [PvdEntry {
-        time: f64::NAN,
-        file: "x.vtu".into(),
-        part: 0,
-    }];
+    let bad = [PvdEntry { time: f64::NAN, file: "x.vtu".into(), part: 0 }];
     assert!(write_pvd(&dir.0.join("bad.pvd"), &bad).is_err());
 }

@@ -36,14 +36,8 @@ pub fn decode_grey(bytes: &[u8]) -> Result<(usize, usize, Vec<u8>), String> {
         decode_png(bytes)
     } else if bytes.starts_with(b"P5") || bytes.starts_with(b"P2") {
         decode_pgm(bytes)
-    } else if bytes.len() >= 2
-        && bytes[0] == b'P'
-        && matches!(bytes[1], b'1' | b'3' | b'4' | b'6' | b'7')
-    {
-        Err(format!(
-            "a netpbm file of type P{} is not supported; use a greyscale PGM (P2 or P5) or an 8-bit PNG",
-            bytes[1] as char
-        ))
+    } else if bytes.len() >= 2 && bytes[0] == b'P' && matches!(bytes[1], b'1' | b'3' | b'4' | b'6' | b'7') {
+        Err(format!("a netpbm file of type P{} is not supported; use a greyscale PGM (P2 or P5) or an 8-bit PNG", bytes[1] as char))
     } else {
         Err("not an image: expected an 8-bit greyscale PNG or a PGM (P2/P5)".to_string())
     };
@@ -59,30 +53,18 @@ pub(super) fn decode_png(bytes: &[u8]) -> Result<(usize, usize, Vec<u8>), String
     let mut decoder = png::Decoder::new(Cursor::new(bytes));
     // EXPAND: palette -> RGB(A), grey of 1/2/4 bits -> 8 bits (scaled), tRNS -> alpha channel.
     decoder.set_transformations(png::Transformations::EXPAND);
-    let header = decoder
-        .read_header_info()
-        .map_err(|e| format!("not a valid PNG: {e}"))?;
+    let header = decoder.read_header_info().map_err(|e| format!("not a valid PNG: {e}"))?;
     if header.bit_depth == png::BitDepth::Sixteen {
-        return Err(
-            "16-bit PNG is not supported; save the slice with 8 bits per channel".to_string(),
-        );
+        return Err("16-bit PNG is not supported; save the slice with 8 bits per channel".to_string());
     }
-    let mut reader = decoder
-        .read_info()
-        .map_err(|e| format!("not a valid PNG: {e}"))?;
+    let mut reader = decoder.read_info().map_err(|e| format!("not a valid PNG: {e}"))?;
     let (color, depth) = reader.output_color_type();
     if depth != png::BitDepth::Eight {
-        return Err(format!(
-            "unsupported PNG bit depth {depth:?}; save the slice with 8 bits per channel"
-        ));
+        return Err(format!("unsupported PNG bit depth {depth:?}; save the slice with 8 bits per channel"));
     }
-    let size = reader
-        .output_buffer_size()
-        .ok_or_else(|| "PNG image too large for this machine".to_string())?;
+    let size = reader.output_buffer_size().ok_or_else(|| "PNG image too large for this machine".to_string())?;
     let mut buf = vec![0u8; size];
-    let info = reader
-        .next_frame(&mut buf)
-        .map_err(|e| format!("corrupt or truncated PNG data: {e}"))?;
+    let info = reader.next_frame(&mut buf).map_err(|e| format!("corrupt or truncated PNG data: {e}"))?;
     let (w, h) = (info.width as usize, info.height as usize);
     let channels = color.samples();
     let mut grey = Vec::with_capacity(w * h);
@@ -149,9 +131,7 @@ impl Pgm<'_> {
             && !b.is_ascii_whitespace()
             && b != b'#'
         {
-            return Err(format!(
-                "malformed PGM: the {what} is followed by byte 0x{b:02x}"
-            ));
+            return Err(format!("malformed PGM: the {what} is followed by byte 0x{b:02x}"));
         }
         Ok(v)
     }
@@ -175,21 +155,11 @@ pub(super) fn decode_pgm(bytes: &[u8]) -> Result<(usize, usize, Vec<u8>), String
         return Err("malformed PGM: maxval is 0".to_string());
     }
     if maxval > 255 {
-        return Err(format!(
-            "16-bit PGM (maxval {maxval} > 255) is not supported; save the slice with 8 bits"
-        ));
+        return Err(format!("16-bit PGM (maxval {maxval} > 255) is not supported; save the slice with 8 bits"));
     }
     let (w, h) = (w as usize, h as usize);
-    let n = w
-        .checked_mul(h)
-        .ok_or_else(|| format!("malformed PGM: {w} x {h} pixels is too large"))?;
-    let scale = |v: u64| -> u8 {
-        if maxval == 255 {
-            v as u8
-        } else {
-            ((v * 255 + maxval / 2) / maxval) as u8
-        }
-    };
+    let n = w.checked_mul(h).ok_or_else(|| format!("malformed PGM: {w} x {h} pixels is too large"))?;
+    let scale = |v: u64| -> u8 { if maxval == 255 { v as u8 } else { ((v * 255 + maxval / 2) / maxval) as u8 } };
     let mut grey = Vec::with_capacity(n.min(bytes.len()));
     if binary {
         // Exactly one whitespace byte separates maxval from the raster.
@@ -202,16 +172,11 @@ pub(super) fn decode_pgm(bytes: &[u8]) -> Result<(usize, usize, Vec<u8>), String
         }
         let raster = bytes.get(p.pos..).unwrap_or(&[]);
         if raster.len() < n {
-            return Err(format!(
-                "PGM truncated: expected {n} bytes of pixels ({w} x {h}), found {}",
-                raster.len()
-            ));
+            return Err(format!("PGM truncated: expected {n} bytes of pixels ({w} x {h}), found {}", raster.len()));
         }
         for (i, &v) in raster[..n].iter().enumerate() {
             if v as u64 > maxval {
-                return Err(format!(
-                    "malformed PGM: pixel {i} = {v} exceeds maxval {maxval}"
-                ));
+                return Err(format!("malformed PGM: pixel {i} = {v} exceeds maxval {maxval}"));
             }
             grey.push(scale(v as u64));
         }
@@ -219,9 +184,7 @@ pub(super) fn decode_pgm(bytes: &[u8]) -> Result<(usize, usize, Vec<u8>), String
         for i in 0..n {
             let v = p.number(&format!("pixel {i} of {n} ({w} x {h})"))?;
             if v > maxval {
-                return Err(format!(
-                    "malformed PGM: pixel {i} = {v} exceeds maxval {maxval}"
-                ));
+                return Err(format!("malformed PGM: pixel {i} = {v} exceeds maxval {maxval}"));
             }
             grey.push(scale(v));
         }

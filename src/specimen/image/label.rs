@@ -6,10 +6,7 @@ use super::*;
 /// The phase whose level is nearest to `g`; ties go to the first of pore, mortar, aggregate.
 pub(super) fn nearest(g: u8, levels: Levels) -> PixelPhase {
     let mut best = (PixelPhase::Pore, g.abs_diff(levels.pore));
-    for (phase, level) in [
-        (PixelPhase::Mortar, levels.mortar),
-        (PixelPhase::Aggregate, levels.aggregate),
-    ] {
+    for (phase, level) in [(PixelPhase::Mortar, levels.mortar), (PixelPhase::Aggregate, levels.aggregate)] {
         let d = g.abs_diff(level);
         if d < best.1 {
             best = (phase, d);
@@ -24,13 +21,9 @@ pub(super) fn check_size(width: usize, height: usize, pixel_size: f64) -> Result
         return Err(format!("image is empty ({width} x {height} pixels)"));
     }
     if !(pixel_size.is_finite() && pixel_size > 0.0) {
-        return Err(format!(
-            "pixel size {pixel_size} m; allowed: a positive length"
-        ));
+        return Err(format!("pixel size {pixel_size} m; allowed: a positive length"));
     }
-    width
-        .checked_mul(height)
-        .ok_or_else(|| format!("image of {width} x {height} pixels is too large"))
+    width.checked_mul(height).ok_or_else(|| format!("image of {width} x {height} pixels is too large"))
 }
 
 /// Classifies each pixel to the phase whose level is nearest (ties: pore before mortar before
@@ -39,29 +32,14 @@ pub(super) fn check_size(width: usize, height: usize, pixel_size: f64) -> Result
 ///
 /// `grey` is in raster order (row 0 = top), `width * height` long; `pixel_size` [m] > 0.
 /// Errors: empty image, wrong `grey` length, bad pixel size, two phases with the same level.
-pub fn classify(
-    width: usize,
-    height: usize,
-    grey: &[u8],
-    levels: Levels,
-    pixel_size: f64,
-) -> Result<LabelImage, String> {
+pub fn classify(width: usize, height: usize, grey: &[u8], levels: Levels, pixel_size: f64) -> Result<LabelImage, String> {
     let n = check_size(width, height, pixel_size)?;
     if grey.len() != n {
-        return Err(format!(
-            "{} grey levels for a {width} x {height} image (expected {n})",
-            grey.len()
-        ));
+        return Err(format!("{} grey levels for a {width} x {height} image (expected {n})", grey.len()));
     }
-    let Levels {
-        aggregate,
-        mortar,
-        pore,
-    } = levels;
+    let Levels { aggregate, mortar, pore } = levels;
     if aggregate == mortar || aggregate == pore || mortar == pore {
-        return Err(format!(
-            "grey levels aggregate {aggregate}, mortar {mortar}, pore {pore} are not distinct; each phase needs its own level"
-        ));
+        return Err(format!("grey levels aggregate {aggregate}, mortar {mortar}, pore {pore} are not distinct; each phase needs its own level"));
     }
     let mut lut = [PixelPhase::Pore; 256];
     for (g, slot) in lut.iter_mut().enumerate() {
@@ -86,9 +64,7 @@ pub(super) fn label_regions(width: usize, height: usize, phase: &[PixelPhase]) -
         if !agg(start) || region[start] != 0 {
             continue;
         }
-        regions = regions
-            .checked_add(1)
-            .expect("more than u32::MAX aggregate regions");
+        regions = regions.checked_add(1).expect("more than u32::MAX aggregate regions");
         region[start] = regions;
         queue.push_back(start);
         while let Some(i) = queue.pop_front() {
@@ -118,21 +94,9 @@ pub(super) fn label_regions(width: usize, height: usize, phase: &[PixelPhase]) -
 
 impl LabelImage {
     /// Builds a label image from raster-order phases, labelling the aggregate regions.
-    fn from_phases(
-        width: usize,
-        height: usize,
-        pixel_size: f64,
-        phase: Vec<PixelPhase>,
-    ) -> LabelImage {
+    fn from_phases(width: usize, height: usize, pixel_size: f64, phase: Vec<PixelPhase>) -> LabelImage {
         let (region, regions) = label_regions(width, height, &phase);
-        LabelImage {
-            width,
-            height,
-            pixel_size,
-            phase,
-            region,
-            regions,
-        }
+        LabelImage { width, height, pixel_size, phase, region, regions }
     }
 
     /// World point [m] of the centre of pixel (`col`, `row`), row 0 = top: `((col + 0.5) *
@@ -158,10 +122,7 @@ impl LabelImage {
 
     /// World size `(width * pixel_size, height * pixel_size)` [m].
     pub fn extent(&self) -> (f64, f64) {
-        (
-            self.width as f64 * self.pixel_size,
-            self.height as f64 * self.pixel_size,
-        )
+        (self.width as f64 * self.pixel_size, self.height as f64 * self.pixel_size)
     }
 
     /// Area fraction of each phase, `[pore, mortar, aggregate]` (pixel counts / pixel count;
@@ -187,27 +148,16 @@ impl LabelImage {
     pub fn write_png(&self, path: &Path, levels: Levels) -> io::Result<()> {
         let invalid = |msg: String| io::Error::new(io::ErrorKind::InvalidInput, msg);
         if self.width == 0 || self.height == 0 {
-            return Err(invalid(format!(
-                "cannot write an empty image ({} x {})",
-                self.width, self.height
-            )));
+            return Err(invalid(format!("cannot write an empty image ({} x {})", self.width, self.height)));
         }
         let (w, h) = match (u32::try_from(self.width), u32::try_from(self.height)) {
             (Ok(w), Ok(h)) => (w, h),
             _ => {
-                return Err(invalid(format!(
-                    "image {} x {} is too large for PNG",
-                    self.width, self.height
-                )));
+                return Err(invalid(format!("image {} x {} is too large for PNG", self.width, self.height)));
             }
         };
         if self.phase.len() != self.width * self.height {
-            return Err(invalid(format!(
-                "{} phases for a {} x {} image",
-                self.phase.len(),
-                self.width,
-                self.height
-            )));
+            return Err(invalid(format!("{} phases for a {} x {} image", self.phase.len(), self.width, self.height)));
         }
         let grey: Vec<u8> = self
             .phase
@@ -235,16 +185,8 @@ impl LabelImage {
     /// gives an image without pixels.
     ///
     /// Panics if `pixel_size` [m] is not positive and finite or `width * height` overflows.
-    pub fn rasterize(
-        width: usize,
-        height: usize,
-        pixel_size: f64,
-        phase_at: impl Fn(f64, f64) -> PixelPhase,
-    ) -> LabelImage {
-        assert!(
-            pixel_size.is_finite() && pixel_size > 0.0,
-            "pixel size {pixel_size} m must be positive"
-        );
+    pub fn rasterize(width: usize, height: usize, pixel_size: f64, phase_at: impl Fn(f64, f64) -> PixelPhase) -> LabelImage {
+        assert!(pixel_size.is_finite() && pixel_size > 0.0, "pixel size {pixel_size} m must be positive");
         let n = width.checked_mul(height).expect("image size overflows");
         let mut phase = Vec::with_capacity(n);
         for row in 0..height {
@@ -259,8 +201,5 @@ impl LabelImage {
 
 /// Centre [m] of pixel (`col`, `row`) of an image `height` rows high, y up.
 pub(super) fn centre(height: usize, pixel_size: f64, col: usize, row: usize) -> (f64, f64) {
-    (
-        (col as f64 + 0.5) * pixel_size,
-        ((height - 1 - row) as f64 + 0.5) * pixel_size,
-    )
+    ((col as f64 + 0.5) * pixel_size, ((height - 1 - row) as f64 + 0.5) * pixel_size)
 }

@@ -71,10 +71,6 @@ pub struct Levels {
 impl Default for Levels {
     /// The scene defaults: aggregate 255, mortar 128, pore 0.
     fn default() -> Self {
-        Levels {
-            aggregate: 255,
-            mortar: 128,
-            pore: 0,
-        }
+        Levels { aggregate: 255, mortar: 128, pore: 0 }
     }
 }

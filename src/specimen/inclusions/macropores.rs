@@ -14,14 +14,7 @@ pub struct Macropore {
 /// total area / box area >= porosity (within one pore's area). porosity 0 -> empty.
 /// Pores may touch but never overlap. Err if the inputs are invalid (`porosity` outside [0, 1),
 /// `d_max` larger than the box) or if the target cannot be reached by random sequential addition.
-pub fn place_macropores(
-    width: f64,
-    height: f64,
-    porosity: f64,
-    d_min: f64,
-    d_max: f64,
-    rng: &mut Pcg64,
-) -> Result<Vec<Macropore>, String> {
+pub fn place_macropores(width: f64, height: f64, porosity: f64, d_min: f64, d_max: f64, rng: &mut Pcg64) -> Result<Vec<Macropore>, String> {
     const WHAT: &str = "macropores";
     check_box(WHAT, width, height)?;
     if !(porosity.is_finite() && (0.0..1.0).contains(&porosity)) {

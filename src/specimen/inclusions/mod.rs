@@ -19,7 +19,7 @@ mod shapes;
 #[cfg(test)]
 mod tests;
 
-pub use macropores::{place_macropores, Macropore};
+pub use macropores::{Macropore, place_macropores};
 pub use placement::place_aggregates;
 pub use shapes::{Aggregate, Grading};
 
@@ -143,4 +143,3 @@ impl BoxGrid {
         false
     }
 }
-

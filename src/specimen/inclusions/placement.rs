@@ -1,8 +1,8 @@
 //! Aggregate placement: sizes from the grading curve, largest first, clear of the pores and of
 //! each other.
 
-use super::*;
 use super::shapes::*;
+use super::*;
 
 /// An aggregate prepared for overlap tests: its boundary sampled at equal angle steps (offsets
 /// from the centre), bounds of R, and its size.
@@ -45,15 +45,7 @@ impl Shape {
     /// Calls `f` with the absolute boundary samples of this shape centred at (x, y) that face the
     /// disk of radius `reach` around (qx, qy) (all of them if (x, y) lies in that disk); true as
     /// soon as `f` returns true.
-    pub(super) fn any_facing(
-        &self,
-        x: f64,
-        y: f64,
-        qx: f64,
-        qy: f64,
-        reach: f64,
-        mut f: impl FnMut(f64, f64) -> bool,
-    ) -> bool {
+    pub(super) fn any_facing(&self, x: f64, y: f64, qx: f64, qy: f64, reach: f64, mut f: impl FnMut(f64, f64) -> bool) -> bool {
         let m = self.pts.len();
         let (dx, dy) = (qx - x, qy - y);
         let c = (dx * dx + dy * dy).sqrt();
@@ -113,9 +105,7 @@ pub(super) fn pore_clash(a: &Shape, x: f64, y: f64, p: &Macropore) -> bool {
         return true;
     }
     let reach = p.r + g;
-    a.any_facing(x, y, p.x, p.y, reach, |px, py| {
-        (px - p.x) * (px - p.x) + (py - p.y) * (py - p.y) < reach * reach
-    })
+    a.any_facing(x, y, p.x, p.y, reach, |px, py| (px - p.x) * (px - p.x) + (py - p.y) * (py - p.y) < reach * reach)
 }
 
 /// Sizes from the grading curve between d_min and d_max (size = diameter of the circle of equal
@@ -294,13 +284,7 @@ pub(super) fn try_place(
     for _ in 0..MAX_TRIES {
         let x = uniform(rng, x_lo, x_hi);
         let y = uniform(rng, y_lo, y_hi);
-        let clash = grid.any_near(x, y, reach, |id| {
-            if id < n_p {
-                pore_clash(shape, x, y, &pores[id])
-            } else {
-                shapes_clash(shape, x, y, &placed[id - n_p])
-            }
-        });
+        let clash = grid.any_near(x, y, reach, |id| if id < n_p { pore_clash(shape, x, y, &pores[id]) } else { shapes_clash(shape, x, y, &placed[id - n_p]) });
         if !clash {
             return Some((x, y));
         }

@@ -1,7 +1,7 @@
 //! Tests of the macropores, aggregate shapes and placement.
 
-use super::shapes::*;
 use super::placement::*;
+use super::shapes::*;
 use super::*;
 use rand::SeedableRng;
 use std::time::Instant;
@@ -22,10 +22,7 @@ fn agg_fraction(a: &[Aggregate], w: f64, h: f64) -> f64 {
 /// aggregates must also keep most of the gap (radial clearance >= 0.9 gap).
 fn check_layout(pores: &[Macropore], aggs: &[Aggregate], w: f64, h: f64) {
     for (i, p) in pores.iter().enumerate() {
-        assert!(
-            p.x - p.r >= 0.0 && p.x + p.r <= w && p.y - p.r >= 0.0 && p.y + p.r <= h,
-            "pore {i} outside"
-        );
+        assert!(p.x - p.r >= 0.0 && p.x + p.r <= w && p.y - p.r >= 0.0 && p.y + p.r <= h, "pore {i} outside");
         for q in &pores[i + 1..] {
             let d = ((p.x - q.x).powi(2) + (p.y - q.y).powi(2)).sqrt();
             assert!(d >= p.r + q.r, "pores overlap");
@@ -47,12 +44,7 @@ fn check_layout(pores: &[Macropore], aggs: &[Aggregate], w: f64, h: f64) {
                 for &(x, y) in pts {
                     let rho = ((x - t.x).powi(2) + (y - t.y).powi(2)).sqrt();
                     let rt = t.radius_at(libm::atan2(y - t.y, x - t.x));
-                    assert!(
-                        rho >= rt + 0.9 * g,
-                        "aggregates {i} and {j} too close: {} vs {}",
-                        rho - rt,
-                        g
-                    );
+                    assert!(rho >= rt + 0.9 * g, "aggregates {i} and {j} too close: {} vs {}", rho - rt, g);
                     assert!(!t.contains(x, y));
                 }
             }
@@ -63,17 +55,11 @@ fn check_layout(pores: &[Macropore], aggs: &[Aggregate], w: f64, h: f64) {
                 continue;
             }
             for &(x, y) in &outlines[i] {
-                assert!(
-                    ((x - p.x).powi(2) + (y - p.y).powi(2)).sqrt() >= p.r,
-                    "aggregate {i} enters pore {k}"
-                );
+                assert!(((x - p.x).powi(2) + (y - p.y).powi(2)).sqrt() >= p.r, "aggregate {i} enters pore {k}");
             }
             for m in 0..500 {
                 let t = TAU * m as f64 / 500.0;
-                assert!(
-                    !a.contains(p.x + p.r * libm::cos(t), p.y + p.r * libm::sin(t)),
-                    "pore {k} enters aggregate {i}"
-                );
+                assert!(!a.contains(p.x + p.r * libm::cos(t), p.y + p.r * libm::sin(t)), "pore {k} enters aggregate {i}");
             }
             assert!(!a.contains(p.x, p.y));
         }
@@ -118,14 +104,9 @@ fn small_box_aggregates() {
     let (w, h) = (0.01, 0.01);
     for seed in [1, 2, 3] {
         let t = Instant::now();
-        let aggs =
-            place_aggregates(w, h, 0.35, 1e-3, 3e-3, Grading::Fuller, &[], &mut rng(seed)).unwrap();
+        let aggs = place_aggregates(w, h, 0.35, 1e-3, 3e-3, Grading::Fuller, &[], &mut rng(seed)).unwrap();
         let phi = agg_fraction(&aggs, w, h);
-        println!(
-            "10 mm box, seed {seed}: {} aggregates, area fraction {phi:.4}, {:.1} ms",
-            aggs.len(),
-            t.elapsed().as_secs_f64() * 1e3
-        );
+        println!("10 mm box, seed {seed}: {} aggregates, area fraction {phi:.4}, {:.1} ms", aggs.len(), t.elapsed().as_secs_f64() * 1e3);
         assert!((phi - 0.35).abs() < 0.01 && phi >= 0.35);
         check_layout(&[], &aggs, w, h);
     }
@@ -202,17 +183,12 @@ fn deterministic_by_seed() {
 #[test]
 fn zero_targets_give_nothing() {
     assert!(place_macropores(0.05, 0.05, 0.0, 1e-3, 3e-3, &mut rng(1)).unwrap().is_empty());
-    assert!(
-        place_aggregates(0.05, 0.05, 0.0, 1e-3, 8e-3, Grading::Fuller, &[], &mut rng(1))
-            .unwrap()
-            .is_empty()
-    );
+    assert!(place_aggregates(0.05, 0.05, 0.0, 1e-3, 8e-3, Grading::Fuller, &[], &mut rng(1)).unwrap().is_empty());
 }
 
 #[test]
 fn clear_errors() {
-    let e =
-        place_aggregates(0.01, 0.01, 0.3, 1e-3, 12e-3, Grading::Fuller, &[], &mut rng(1)).unwrap_err();
+    let e = place_aggregates(0.01, 0.01, 0.3, 1e-3, 12e-3, Grading::Fuller, &[], &mut rng(1)).unwrap_err();
     assert!(e.contains("diameter_max") && e.contains("exceeds the box"), "{e}");
     let e = place_macropores(0.01, 0.005, 0.05, 1e-3, 6e-3, &mut rng(1)).unwrap_err();
     assert!(e.contains("macropore_diameter_max") && e.contains("exceeds the box"), "{e}");
@@ -220,8 +196,7 @@ fn clear_errors() {
     assert!(e.contains("diameter_min"), "{e}");
     assert!(place_macropores(0.01, 0.01, 1.5, 1e-3, 2e-3, &mut rng(1)).is_err());
     // unreachable target: names what could not be placed
-    let e =
-        place_aggregates(0.01, 0.01, 0.85, 2e-3, 3e-3, Grading::Uniform, &[], &mut rng(1)).unwrap_err();
+    let e = place_aggregates(0.01, 0.01, 0.85, 2e-3, 3e-3, Grading::Uniform, &[], &mut rng(1)).unwrap_err();
     assert!(e.contains("found no free place") && e.contains("reached area fraction"), "{e}");
     println!("{e}");
 }

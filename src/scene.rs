@@ -99,6 +99,57 @@ pub struct Specimen {
     pub image: ImageMap,
 }
 
+impl Specimen {
+    /// Checks the `[specimen]` keys (exit 2 naming the key and what is allowed).
+    pub fn validate(&self) -> Result<()> {
+        let s = self;
+        positive("specimen.width", s.width)?;
+        positive("specimen.height", s.height)?;
+        for (k, v) in [("specimen.width", s.width), ("specimen.height", s.height)] {
+            range(k, v, 0.0, MAX_SIDE, &format!("a length in (0, {MAX_SIDE}] m"))?;
+        }
+        range("specimen.thickness", s.thickness, 0.0, f64::MAX, "a thickness >= 0 m (0 = mean diameter)")?;
+        for (k, v) in [("specimen.radius_min", s.radius_min), ("specimen.radius_max", s.radius_max)] {
+            range(k, v, MIN_RADIUS, MAX_RADIUS, &format!("a radius in [{MIN_RADIUS:e}, {MAX_RADIUS}] m"))?;
+        }
+        if s.radius_min > s.radius_max {
+            return Err(Error::input(format!(
+                "specimen.radius_min = {} is larger than specimen.radius_max = {}; allowed: radius_min <= radius_max",
+                s.radius_min, s.radius_max
+            )));
+        }
+        if 20.0 * s.radius_max > s.width.min(s.height) {
+            return Err(Error::input(format!(
+                "specimen.radius_max = {} m is too large for a {} x {} m specimen; allowed: at most 1/20 of the smaller side",
+                s.radius_max, s.width, s.height
+            )));
+        }
+        range("specimen.macroporosity", s.macroporosity, 0.0, 0.5, "a fraction in [0, 0.5]")?;
+        positive("specimen.macropore_diameter_min", s.macropore_diameter_min)?;
+        positive("specimen.macropore_diameter_max", s.macropore_diameter_max)?;
+        if s.macropore_diameter_min > s.macropore_diameter_max {
+            return Err(Error::input("specimen.macropore_diameter_min is larger than specimen.macropore_diameter_max"));
+        }
+        if s.macroporosity > 0.0 && s.macropore_diameter_max >= s.width.min(s.height) {
+            return Err(Error::input(format!(
+                "specimen.macropore_diameter_max = {} m does not fit in the specimen; allowed: smaller than the smaller side",
+                s.macropore_diameter_max
+            )));
+        }
+        range("specimen.interaction_factor", s.interaction_factor, 1.0, 1.5, "a factor in [1, 1.5]")?;
+        if s.from_csv.is_some() && s.from_image.is_some() {
+            return Err(Error::input("specimen.from_csv and specimen.from_image are exclusive; give one"));
+        }
+        range("specimen.image.pixel_size", s.image.pixel_size, MIN_PIXEL, MAX_PIXEL, &format!("a pixel size in [{MIN_PIXEL:e}, {MAX_PIXEL}] m"))?;
+        for (k, v) in [("specimen.image.aggregate", s.image.aggregate), ("specimen.image.mortar", s.image.mortar), ("specimen.image.pore", s.image.pore)] {
+            if v > 255 {
+                return Err(Error::input(format!("{k} = {v}; allowed: a grey level in 0..=255")));
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Default for Specimen {
     fn default() -> Self {
         Specimen {
@@ -184,6 +235,48 @@ pub struct Aggregate {
     pub tensile_factor: Option<f64>,
 }
 
+impl Aggregate {
+    /// Checks the `[aggregate]` keys (exit 2 naming the key and what is allowed).
+    pub fn validate(&self, s: &Specimen) -> Result<()> {
+        let a = self;
+        range("aggregate.area_fraction", a.area_fraction, 0.0, 0.7, "a fraction in [0, 0.7]")?;
+        positive("aggregate.diameter_min", a.diameter_min)?;
+        positive("aggregate.diameter_max", a.diameter_max)?;
+        if a.diameter_min > a.diameter_max {
+            return Err(Error::input("aggregate.diameter_min is larger than aggregate.diameter_max"));
+        }
+        if a.model != AggregateModel::None && a.area_fraction > 0.0 && s.from_csv.is_none() && s.from_image.is_none() {
+            if a.diameter_max >= 0.8 * s.width.min(s.height) {
+                return Err(Error::input(format!(
+                    "aggregate.diameter_max = {} m is too large for a {} x {} m specimen; allowed: below 0.8 x the smaller side",
+                    a.diameter_max, s.width, s.height
+                )));
+            }
+            // one largest particle diameter: the coarse variant of the accuracy study's
+            // resolution knob (radii doubled, same aggregates) must stay a valid scene
+            if a.diameter_min < 2.0 * s.radius_max {
+                return Err(Error::input(format!(
+                    "aggregate.diameter_min = {} m is smaller than the largest particle diameter ({} m); allowed: >= 2 x specimen.radius_max",
+                    a.diameter_min,
+                    2.0 * s.radius_max
+                )));
+            }
+        }
+        let factor_range = format!("a factor in (0, {MAX_AGGREGATE_FACTOR}]");
+        positive("aggregate.strength_factor", a.strength_factor)?;
+        range("aggregate.strength_factor", a.strength_factor, 0.0, MAX_AGGREGATE_FACTOR, &factor_range)?;
+        for (k, v) in
+            [("aggregate.young_factor", a.young_factor), ("aggregate.cohesion_factor", a.cohesion_factor), ("aggregate.tensile_factor", a.tensile_factor)]
+        {
+            if let Some(v) = v {
+                positive(k, v)?;
+                range(k, v, 0.0, MAX_AGGREGATE_FACTOR, &factor_range)?;
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Default for Aggregate {
     fn default() -> Self {
         Aggregate {
@@ -206,6 +299,31 @@ impl Default for Aggregate {
 pub struct Materials {
     pub mortar: Mortar,
     pub itz: Itz,
+}
+
+impl Materials {
+    /// Checks the `[materials]` keys (exit 2 naming the key and what is allowed).
+    pub fn validate(&self) -> Result<()> {
+        let m = &self.mortar;
+        positive("materials.mortar.young", m.young)?;
+        range("materials.mortar.young", m.young, YOUNG_RANGE.0, YOUNG_RANGE.1, &format!("a modulus in [{:e}, {:e}] Pa", YOUNG_RANGE.0, YOUNG_RANGE.1))?;
+        // the time-step estimate sums normal stiffnesses only; with K_s > K_n the rotational and
+        // shear modes are faster than it assumes (measured: ratio 1.5 unstable at dt_safety 1)
+        range("materials.mortar.stiffness_ratio", m.stiffness_ratio, 0.0, 1.0, "a ratio in [0, 1] (the time-step estimate assumes K_s <= K_n)")?;
+        range("materials.mortar.friction_deg", m.friction_deg, 0.0, 89.0, "an angle in [0, 89] degrees")?;
+        range("materials.mortar.cohesion", m.cohesion, 0.0, f64::MAX, "a stress >= 0 Pa")?;
+        range("materials.mortar.tensile", m.tensile, 0.0, f64::MAX, "a stress >= 0 Pa")?;
+        positive("materials.mortar.density", m.density)?;
+        range(
+            "materials.mortar.density",
+            m.density,
+            DENSITY_RANGE.0,
+            DENSITY_RANGE.1,
+            &format!("a density in [{}, {:e}] kg/m^3", DENSITY_RANGE.0, DENSITY_RANGE.1),
+        )?;
+        range("materials.itz.ratio", self.itz.ratio, 1e-6, 10.0, "a ratio in (0, 10]")?;
+        Ok(())
+    }
 }
 
 /// `[materials.mortar]`: micro-parameters of the mortar contact law.
@@ -260,6 +378,19 @@ pub struct Loading {
     pub max_steps: u64,
     /// Linear velocity ramp of the top plate [s]; 0 = instant start. Default 0.
     pub ramp_time: f64,
+}
+
+impl Loading {
+    /// Checks the `[loading]` keys (exit 2 naming the key and what is allowed).
+    pub fn validate(&self) -> Result<()> {
+        let l = self;
+        positive("loading.strain_rate", l.strain_rate)?;
+        range("loading.strain_rate", l.strain_rate, 0.0, 1e5, "a rate in (0, 1e5] 1/s")?;
+        range("loading.max_strain", l.max_strain, 1e-9, 0.5, "a strain in (0, 0.5]")?;
+        range("loading.stop_after_peak_ratio", l.stop_after_peak_ratio, 0.0, 0.999, "a ratio in [0, 1)")?;
+        range("loading.ramp_time", l.ramp_time, 0.0, 1.0, "a time in [0, 1] s")?;
+        Ok(())
+    }
 }
 
 impl Default for Loading {
@@ -324,6 +455,28 @@ pub struct Fluid {
     /// (volumes and conductances both scale with it); the forces on the particles scale by
     /// t_f / t.
     pub depth: f64,
+}
+
+impl Fluid {
+    /// Checks the `[fluid]` keys (exit 2 naming the key and what is allowed).
+    pub fn validate(&self) -> Result<()> {
+        let f = self;
+        range("fluid.saturation", f.saturation, 0.0, 1.0, "a fraction in [0, 1]")?;
+        positive("fluid.water_viscosity", f.water_viscosity)?;
+        positive("fluid.air_viscosity", f.air_viscosity)?;
+        positive("fluid.water_bulk_modulus", f.water_bulk_modulus)?;
+        positive("fluid.residual_aperture", f.residual_aperture)?;
+        range("fluid.channel_loss", f.channel_loss, 0.0, 100.0, "a loss coefficient in [0, 100] (0 = cubic law)")?;
+        range("fluid.depth", f.depth, 0.0, 1.0, "a depth in [0, 1] m (0 = the specimen thickness)")?;
+        range(
+            "fluid.cavitation_pressure",
+            f.cavitation_pressure,
+            P0 - 0.5 * f.water_bulk_modulus + 1.0,
+            P0 - 1.0,
+            "an absolute pressure in (p0 - K_w / 2, p0) Pa",
+        )?;
+        Ok(())
+    }
 }
 
 impl Default for Fluid {
@@ -404,6 +557,27 @@ pub struct Numerics {
     /// Fault injection for testing replay and bisect: after this step, particles.x[0] moves
     /// by one ulp. 0 = off (the default; never set it in a study).
     pub debug_perturb_step: u64,
+}
+
+impl Numerics {
+    /// Checks the `[numerics]` keys (exit 2 naming the key and what is allowed).
+    pub fn validate(&self) -> Result<()> {
+        let n = self;
+        range("numerics.dt_safety", n.dt_safety, 1e-6, 1.0, "a factor in (0, 1]")?;
+        range("numerics.density_scaling", n.density_scaling, 1.0, 1e8, "a factor in [1, 1e8] (1 = physical masses)")?;
+        range("numerics.dt", n.dt, 0.0, 1.0, "a step >= 0 s (0 = estimate)")?;
+        range("numerics.damping", n.damping, 0.0, 0.99, "a coefficient in [0, 1)")?;
+        range("numerics.remesh_distance", n.remesh_distance, 1e-6, 10.0, "a fraction of radius_min in (0, 10]")?;
+        range("numerics.verlet_skin", n.verlet_skin, 1e-3, 2.0, "a fraction of radius_min in (0, 2]")?;
+        range("numerics.pressure_tolerance", n.pressure_tolerance, 1e-16, 1e-2, "a tolerance in [1e-16, 1e-2]")?;
+        if !(1..=1000).contains(&n.remesh_check_interval) {
+            return Err(Error::input(format!("numerics.remesh_check_interval = {}; allowed: a step count in [1, 1000]", n.remesh_check_interval)));
+        }
+        if !(1..=1000).contains(&n.flow_interval) {
+            return Err(Error::input(format!("numerics.flow_interval = {}; allowed: a step count in [1, 1000]", n.flow_interval)));
+        }
+        Ok(())
+    }
 }
 
 impl Default for Numerics {
@@ -488,6 +662,18 @@ pub struct Output {
     pub vtk_every: u64,
     /// Displacement magnification of the crack pictures [-]. Default 5.
     pub crack_magnification: f64,
+}
+
+impl Output {
+    /// Checks the `[output]` keys (exit 2 naming the key and what is allowed).
+    pub fn validate(&self) -> Result<()> {
+        let o = self;
+        if o.every == 0 {
+            return Err(Error::input("output.every = 0; allowed: a step count >= 1"));
+        }
+        range("output.crack_magnification", o.crack_magnification, 0.0, 1e4, "a factor in [0, 1e4]")?;
+        Ok(())
+    }
 }
 
 impl Default for Output {
@@ -587,150 +773,13 @@ impl Scene {
 
     /// Checks every value against its allowed range.
     pub fn validate(&self) -> Result<()> {
-        let s = &self.specimen;
-        positive("specimen.width", s.width)?;
-        positive("specimen.height", s.height)?;
-        for (k, v) in [("specimen.width", s.width), ("specimen.height", s.height)] {
-            range(k, v, 0.0, MAX_SIDE, &format!("a length in (0, {MAX_SIDE}] m"))?;
-        }
-        range("specimen.thickness", s.thickness, 0.0, f64::MAX, "a thickness >= 0 m (0 = mean diameter)")?;
-        for (k, v) in [("specimen.radius_min", s.radius_min), ("specimen.radius_max", s.radius_max)] {
-            range(k, v, MIN_RADIUS, MAX_RADIUS, &format!("a radius in [{MIN_RADIUS:e}, {MAX_RADIUS}] m"))?;
-        }
-        if s.radius_min > s.radius_max {
-            return Err(Error::input(format!(
-                "specimen.radius_min = {} is larger than specimen.radius_max = {}; allowed: radius_min <= radius_max",
-                s.radius_min, s.radius_max
-            )));
-        }
-        if 20.0 * s.radius_max > s.width.min(s.height) {
-            return Err(Error::input(format!(
-                "specimen.radius_max = {} m is too large for a {} x {} m specimen; allowed: at most 1/20 of the smaller side",
-                s.radius_max, s.width, s.height
-            )));
-        }
-        range("specimen.macroporosity", s.macroporosity, 0.0, 0.5, "a fraction in [0, 0.5]")?;
-        positive("specimen.macropore_diameter_min", s.macropore_diameter_min)?;
-        positive("specimen.macropore_diameter_max", s.macropore_diameter_max)?;
-        if s.macropore_diameter_min > s.macropore_diameter_max {
-            return Err(Error::input("specimen.macropore_diameter_min is larger than specimen.macropore_diameter_max"));
-        }
-        if s.macroporosity > 0.0 && s.macropore_diameter_max >= s.width.min(s.height) {
-            return Err(Error::input(format!(
-                "specimen.macropore_diameter_max = {} m does not fit in the specimen; allowed: smaller than the smaller side",
-                s.macropore_diameter_max
-            )));
-        }
-        range("specimen.interaction_factor", s.interaction_factor, 1.0, 1.5, "a factor in [1, 1.5]")?;
-        if s.from_csv.is_some() && s.from_image.is_some() {
-            return Err(Error::input("specimen.from_csv and specimen.from_image are exclusive; give one"));
-        }
-        range("specimen.image.pixel_size", s.image.pixel_size, MIN_PIXEL, MAX_PIXEL, &format!("a pixel size in [{MIN_PIXEL:e}, {MAX_PIXEL}] m"))?;
-        for (k, v) in [("specimen.image.aggregate", s.image.aggregate), ("specimen.image.mortar", s.image.mortar), ("specimen.image.pore", s.image.pore)] {
-            if v > 255 {
-                return Err(Error::input(format!("{k} = {v}; allowed: a grey level in 0..=255")));
-            }
-        }
-
-        let a = &self.aggregate;
-        range("aggregate.area_fraction", a.area_fraction, 0.0, 0.7, "a fraction in [0, 0.7]")?;
-        positive("aggregate.diameter_min", a.diameter_min)?;
-        positive("aggregate.diameter_max", a.diameter_max)?;
-        if a.diameter_min > a.diameter_max {
-            return Err(Error::input("aggregate.diameter_min is larger than aggregate.diameter_max"));
-        }
-        if a.model != AggregateModel::None && a.area_fraction > 0.0 && s.from_csv.is_none() && s.from_image.is_none() {
-            if a.diameter_max >= 0.8 * s.width.min(s.height) {
-                return Err(Error::input(format!(
-                    "aggregate.diameter_max = {} m is too large for a {} x {} m specimen; allowed: below 0.8 x the smaller side",
-                    a.diameter_max, s.width, s.height
-                )));
-            }
-            // one largest particle diameter: the coarse variant of the accuracy study's
-            // resolution knob (radii doubled, same aggregates) must stay a valid scene
-            if a.diameter_min < 2.0 * s.radius_max {
-                return Err(Error::input(format!(
-                    "aggregate.diameter_min = {} m is smaller than the largest particle diameter ({} m); allowed: >= 2 x specimen.radius_max",
-                    a.diameter_min,
-                    2.0 * s.radius_max
-                )));
-            }
-        }
-        let factor_range = format!("a factor in (0, {MAX_AGGREGATE_FACTOR}]");
-        positive("aggregate.strength_factor", a.strength_factor)?;
-        range("aggregate.strength_factor", a.strength_factor, 0.0, MAX_AGGREGATE_FACTOR, &factor_range)?;
-        for (k, v) in
-            [("aggregate.young_factor", a.young_factor), ("aggregate.cohesion_factor", a.cohesion_factor), ("aggregate.tensile_factor", a.tensile_factor)]
-        {
-            if let Some(v) = v {
-                positive(k, v)?;
-                range(k, v, 0.0, MAX_AGGREGATE_FACTOR, &factor_range)?;
-            }
-        }
-
-        let m = &self.materials.mortar;
-        positive("materials.mortar.young", m.young)?;
-        range("materials.mortar.young", m.young, YOUNG_RANGE.0, YOUNG_RANGE.1, &format!("a modulus in [{:e}, {:e}] Pa", YOUNG_RANGE.0, YOUNG_RANGE.1))?;
-        // the time-step estimate sums normal stiffnesses only; with K_s > K_n the rotational and
-        // shear modes are faster than it assumes (measured: ratio 1.5 unstable at dt_safety 1)
-        range("materials.mortar.stiffness_ratio", m.stiffness_ratio, 0.0, 1.0, "a ratio in [0, 1] (the time-step estimate assumes K_s <= K_n)")?;
-        range("materials.mortar.friction_deg", m.friction_deg, 0.0, 89.0, "an angle in [0, 89] degrees")?;
-        range("materials.mortar.cohesion", m.cohesion, 0.0, f64::MAX, "a stress >= 0 Pa")?;
-        range("materials.mortar.tensile", m.tensile, 0.0, f64::MAX, "a stress >= 0 Pa")?;
-        positive("materials.mortar.density", m.density)?;
-        range(
-            "materials.mortar.density",
-            m.density,
-            DENSITY_RANGE.0,
-            DENSITY_RANGE.1,
-            &format!("a density in [{}, {:e}] kg/m^3", DENSITY_RANGE.0, DENSITY_RANGE.1),
-        )?;
-        range("materials.itz.ratio", self.materials.itz.ratio, 1e-6, 10.0, "a ratio in (0, 10]")?;
-
-        let l = &self.loading;
-        positive("loading.strain_rate", l.strain_rate)?;
-        range("loading.strain_rate", l.strain_rate, 0.0, 1e5, "a rate in (0, 1e5] 1/s")?;
-        range("loading.max_strain", l.max_strain, 1e-9, 0.5, "a strain in (0, 0.5]")?;
-        range("loading.stop_after_peak_ratio", l.stop_after_peak_ratio, 0.0, 0.999, "a ratio in [0, 1)")?;
-        range("loading.ramp_time", l.ramp_time, 0.0, 1.0, "a time in [0, 1] s")?;
-
-        let f = &self.fluid;
-        range("fluid.saturation", f.saturation, 0.0, 1.0, "a fraction in [0, 1]")?;
-        positive("fluid.water_viscosity", f.water_viscosity)?;
-        positive("fluid.air_viscosity", f.air_viscosity)?;
-        positive("fluid.water_bulk_modulus", f.water_bulk_modulus)?;
-        positive("fluid.residual_aperture", f.residual_aperture)?;
-        range("fluid.channel_loss", f.channel_loss, 0.0, 100.0, "a loss coefficient in [0, 100] (0 = cubic law)")?;
-        range("fluid.depth", f.depth, 0.0, 1.0, "a depth in [0, 1] m (0 = the specimen thickness)")?;
-        range(
-            "fluid.cavitation_pressure",
-            f.cavitation_pressure,
-            P0 - 0.5 * f.water_bulk_modulus + 1.0,
-            P0 - 1.0,
-            "an absolute pressure in (p0 - K_w / 2, p0) Pa",
-        )?;
-
-        let n = &self.numerics;
-        range("numerics.dt_safety", n.dt_safety, 1e-6, 1.0, "a factor in (0, 1]")?;
-        range("numerics.density_scaling", n.density_scaling, 1.0, 1e8, "a factor in [1, 1e8] (1 = physical masses)")?;
-        range("numerics.dt", n.dt, 0.0, 1.0, "a step >= 0 s (0 = estimate)")?;
-        range("numerics.damping", n.damping, 0.0, 0.99, "a coefficient in [0, 1)")?;
-        range("numerics.remesh_distance", n.remesh_distance, 1e-6, 10.0, "a fraction of radius_min in (0, 10]")?;
-        range("numerics.verlet_skin", n.verlet_skin, 1e-3, 2.0, "a fraction of radius_min in (0, 2]")?;
-        range("numerics.pressure_tolerance", n.pressure_tolerance, 1e-16, 1e-2, "a tolerance in [1e-16, 1e-2]")?;
-        if !(1..=1000).contains(&n.remesh_check_interval) {
-            return Err(Error::input(format!("numerics.remesh_check_interval = {}; allowed: a step count in [1, 1000]", n.remesh_check_interval)));
-        }
-        if !(1..=1000).contains(&n.flow_interval) {
-            return Err(Error::input(format!("numerics.flow_interval = {}; allowed: a step count in [1, 1000]", n.flow_interval)));
-        }
-
-        let o = &self.output;
-        if o.every == 0 {
-            return Err(Error::input("output.every = 0; allowed: a step count >= 1"));
-        }
-        range("output.crack_magnification", o.crack_magnification, 0.0, 1e4, "a factor in [0, 1e4]")?;
-        Ok(())
+        self.specimen.validate()?;
+        self.aggregate.validate(&self.specimen)?;
+        self.materials.validate()?;
+        self.loading.validate()?;
+        self.fluid.validate()?;
+        self.numerics.validate()?;
+        self.output.validate()
     }
 
     /// Stable text of the scene as it was understood (defaults filled in).

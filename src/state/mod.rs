@@ -16,6 +16,7 @@ pub mod interactions;
 pub mod particles;
 pub mod plates;
 
+use FieldMut::{F64, U32, U64};
 pub use clumps::Clumps;
 pub use interactions::{BondClass, Interactions, Kind};
 pub use particles::{NO_CLUMP, Particles, Phase};
@@ -138,7 +139,17 @@ impl State {
     /// ...); scalars are visited as one-element arrays. The one list of fields that diff,
     /// canonicalisation and stage hashes share.
     pub fn visit_mut(&mut self, f: &mut dyn FnMut(&str, FieldMut<'_>)) {
-        use FieldMut::{F64, U32, U64};
+        self.visit_particles(f);
+        self.visit_interactions(f);
+        self.visit_broken_bonds(f);
+        self.visit_plates(f);
+        self.visit_clumps(f);
+        self.visit_fluid(f);
+        self.visit_counters(f);
+    }
+
+    /// The `particles` part of [`State::visit_mut`], in its order.
+    fn visit_particles(&mut self, f: &mut dyn FnMut(&str, FieldMut<'_>)) {
         let p = &mut self.particles;
         f("particles.x", F64(&mut p.x));
         f("particles.y", F64(&mut p.y));
@@ -157,6 +168,10 @@ impl State {
         f("particles.aggregate", U32(&mut p.aggregate));
         f("particles.x0", F64(&mut p.x0));
         f("particles.y0", F64(&mut p.y0));
+    }
+
+    /// The `interactions` part of [`State::visit_mut`], in its order.
+    fn visit_interactions(&mut self, f: &mut dyn FnMut(&str, FieldMut<'_>)) {
         let c = &mut self.interactions;
         f("interactions.i", U32(&mut c.i));
         f("interactions.j", U32(&mut c.j));
@@ -168,12 +183,20 @@ impl State {
         f("interactions.ks", F64(&mut c.ks));
         f("interactions.tensile_limit", F64(&mut c.tensile_limit));
         f("interactions.shear_limit", F64(&mut c.shear_limit));
+    }
+
+    /// The `broken_bonds` part of [`State::visit_mut`], in its order.
+    fn visit_broken_bonds(&mut self, f: &mut dyn FnMut(&str, FieldMut<'_>)) {
         let b = &mut self.broken_bonds;
         f("broken_bonds.i", U32(&mut b.i));
         f("broken_bonds.j", U32(&mut b.j));
         f("broken_bonds.class", U32(&mut b.class));
         f("broken_bonds.step", U64(&mut b.step));
         f("broken_bonds.mode", U32(&mut b.mode));
+    }
+
+    /// The `plates` part of [`State::visit_mut`], in its order.
+    fn visit_plates(&mut self, f: &mut dyn FnMut(&str, FieldMut<'_>)) {
         let pl = &mut self.plates;
         f("plates.top_y", F64(std::slice::from_mut(&mut pl.top_y)));
         f("plates.bottom_y", F64(std::slice::from_mut(&mut pl.bottom_y)));
@@ -181,6 +204,10 @@ impl State {
         f("plates.bottom_y0", F64(std::slice::from_mut(&mut pl.bottom_y0)));
         f("plates.top_velocity", F64(std::slice::from_mut(&mut pl.top_velocity)));
         f("plates.active", U32(std::slice::from_mut(&mut pl.active)));
+    }
+
+    /// The `clumps` part of [`State::visit_mut`], in its order.
+    fn visit_clumps(&mut self, f: &mut dyn FnMut(&str, FieldMut<'_>)) {
         let k = &mut self.clumps;
         f("clumps.x", F64(&mut k.x));
         f("clumps.y", F64(&mut k.y));
@@ -194,6 +221,10 @@ impl State {
         f("clumps.members", U32(&mut k.members));
         f("clumps.member_dx", F64(&mut k.member_dx));
         f("clumps.member_dy", F64(&mut k.member_dy));
+    }
+
+    /// The `fluid` part of [`State::visit_mut`], in its order.
+    fn visit_fluid(&mut self, f: &mut dyn FnMut(&str, FieldMut<'_>)) {
         let fl = &mut self.fluid;
         f("fluid.water_mass", F64(&mut fl.water_mass));
         f("fluid.air_mass", F64(&mut fl.air_mass));
@@ -258,6 +289,10 @@ impl State {
         f("fluid.network.bbox_xmax", F64(std::slice::from_mut(&mut net.bbox_xmax)));
         f("fluid.network.bbox_ymin", F64(std::slice::from_mut(&mut net.bbox_ymin)));
         f("fluid.network.bbox_ymax", F64(std::slice::from_mut(&mut net.bbox_ymax)));
+    }
+
+    /// The `counters` part of [`State::visit_mut`], in its order.
+    fn visit_counters(&mut self, f: &mut dyn FnMut(&str, FieldMut<'_>)) {
         let c = &mut self.counters;
         f("counters.step", U64(std::slice::from_mut(&mut c.step)));
         f("counters.time", F64(std::slice::from_mut(&mut c.time)));

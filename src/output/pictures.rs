@@ -135,8 +135,12 @@ pub fn specimen_picture(path: &Path, sp: &Specimen) -> Result<()> {
         &mut c,
         top + step / 2,
         &format!(
-            "{} particles ({} mortar, {} aggregate), {} aggregates, {} macropores",
-            rep.particles, rep.mortar_particles, rep.aggregate_particles, rep.aggregates, rep.macropores
+            "{} particles ({} mortar, {} aggregate), {}, {}",
+            rep.particles,
+            rep.mortar_particles,
+            rep.aggregate_particles,
+            count(rep.aggregates, "aggregate"),
+            count(rep.macropores, "macropore")
         ),
     );
     caption(
@@ -384,6 +388,11 @@ pub fn network_picture(path: &Path, s: &State) -> Result<()> {
     c.colorbar(colorbar_rect(top, 50, 370), (vlo, vhi), "log10 cell volume [m^3]", CAPTION_PX, colormap);
     c.colorbar(colorbar_rect(top, 480, 370), (glo, ghi), "log10 channel conductance [m^3]", CAPTION_PX, |t| diverging(2.0 * t - 1.0));
     save(&c, path)
+}
+
+/// "1 macropore", "3 macropores".
+fn count(n: usize, noun: &str) -> String {
+    if n == 1 { format!("1 {noun}") } else { format!("{n} {noun}s") }
 }
 
 #[cfg(test)]

@@ -355,17 +355,13 @@ pub struct System {
 }
 
 /// Assembles the exchange system: `coef[c]` = [c_c V_c / h (m^3/(Pa s)), lambda_c (1/(Pa s))],
-/// `p` the current pressures (Pa). Per row: the channel transmissibilities T = g lambda_upwind
+/// `p` the current pressures (Pa), `g` the channel conductances (m^4, per channel: the
+/// network's cubic-law ones, or those with the channel-inertia correction of
+/// `inertia::forchheimer_factor`). Per row: the channel transmissibilities T = g lambda_upwind
 /// in channel order (diagonal, right-hand side, and the off-diagonal entries of unknown
 /// neighbours in pattern order).
-pub fn assemble(net: &Network, st: &Structure, coef: &[[f64; 2]], p: &[f64], sys: &mut System) {
-    assemble_with(&net.channel_conductance, st, coef, p, sys)
-}
-
-/// `assemble` with the geometric conductances `g` (m^4, per channel) instead of the network's
-/// cubic-law ones (the channel-inertia correction of `inertia::forchheimer_factor`).
 #[inline(never)]
-pub fn assemble_with(g: &[f64], st: &Structure, coef: &[[f64; 2]], p: &[f64], sys: &mut System) {
+pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 2]], p: &[f64], sys: &mut System) {
     let n = st.rows.len();
     sys.diag.resize(n, 0.0);
     sys.b.resize(n, 0.0);

@@ -226,7 +226,7 @@ impl FluidState {
         }
         let g: &[f64] = if fp.channel_loss > 0.0 { &w.g_eff } else { &net.channel_conductance };
         let st = &w.structure;
-        pressure::assemble_with(g, st, &w.coef, p, &mut w.system);
+        pressure::assemble(g, st, &w.coef, p, &mut w.system);
         let dw = &self.dp_warm;
         super::map_into(&mut w.x, st.rows.len(), |i| dw[st.rows[i] as usize]);
         let sys = &w.system;
@@ -240,9 +240,9 @@ impl FluidState {
         let inflow = {
             let (wm, am) = (&mut self.water_mass, &mut self.air_mass);
             if fp.phases == Phases::Water {
-                transport::advect_with(net, g, &w.structure.cells, pn, veff, &w.fixed, &mut [wm], &[fp.mu_w], h, &mut w.transport)
+                transport::advect(net, g, &w.structure.cells, pn, veff, &w.fixed, &mut [wm], &[fp.mu_w], h, &mut w.transport)
             } else {
-                transport::advect_with(net, g, &w.structure.cells, pn, veff, &w.fixed, &mut [wm, am], &[fp.mu_w, fp.mu_a], h, &mut w.transport)
+                transport::advect(net, g, &w.structure.cells, pn, veff, &w.fixed, &mut [wm, am], &[fp.mu_w, fp.mu_a], h, &mut w.transport)
             }
         };
         self.boundary_water_in += inflow[0];

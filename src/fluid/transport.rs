@@ -176,28 +176,12 @@ fn flow_graph(net: &Network, g: &[f64], p: &[f64], w: &mut TransportWork) -> boo
 }
 
 /// Advance the phase masses over `h` (s): `masses[pi]` per cell (kg), `mu[pi]` (Pa s), upwind
-/// with the pressures `p` (Pa), effective volumes `v_eff` (m^3); `fixed` cells keep their
+/// with the pressures `p` (Pa), effective volumes `v_eff` (m^3) and the channel conductances
+/// `g` (m^4, per channel: the same ones the pressure solve used); `fixed` cells keep their
 /// content. Returns per phase the mass (kg) that entered from fixed cells (net).
 #[allow(clippy::too_many_arguments)]
-pub fn advect(
-    net: &Network,
-    cells: &CellChannels,
-    p: &[f64],
-    v_eff: &[f64],
-    fixed: &[bool],
-    masses: &mut [&mut Vec<f64>],
-    mu: &[f64],
-    h: f64,
-    w: &mut TransportWork,
-) -> [f64; 2] {
-    advect_with(net, &net.channel_conductance, cells, p, v_eff, fixed, masses, mu, h, w)
-}
-
-/// `advect` with the geometric conductances `g` (m^4, per channel) instead of the network's
-/// cubic-law ones (the same ones the pressure solve used).
-#[allow(clippy::too_many_arguments)]
 #[inline(never)]
-pub fn advect_with(
+pub fn advect(
     net: &Network,
     g: &[f64],
     cells: &CellChannels,
@@ -315,14 +299,14 @@ mod tests {
         let kb = |h: f64| h * g * 1e5 / (mu * v[order[0]]);
         // small step (the bottom pore loses 0.3 of its water): explicit, m' = m (1 - k)
         let h = 0.3 * mu * v[order[0]] / (g * 1e5);
-        advect(&net, &cells, &pr, &v, &fixed, &mut [&mut water], &[mu], h, &mut w);
+        advect(&net, &net.channel_conductance, &cells, &pr, &v, &fixed, &mut [&mut water], &[mu], h, &mut w);
         assert!((water[order[0]] - total0 * (1.0 - kb(h))).abs() < 1e-14 * total0, "{} vs {}", water[order[0]], total0 * (1.0 - kb(h)));
         assert!((water[order[1]] - total0 * kb(h)).abs() < 1e-14 * total0);
         assert!((water.iter().sum::<f64>() - total0).abs() < 1e-15 * total0);
         // large step: implicit in flow order, m' = m / (1 + k), and what left passes on
         full(&mut water);
         let h = 3.0 * h;
-        advect(&net, &cells, &pr, &v, &fixed, &mut [&mut water], &[mu], h, &mut w);
+        advect(&net, &net.channel_conductance, &cells, &pr, &v, &fixed, &mut [&mut water], &[mu], h, &mut w);
         let stay = total0 / (1.0 + kb(h));
         assert!((water[order[0]] - stay).abs() < 1e-14 * total0, "{} vs {stay}", water[order[0]]);
         let km = h * g * 1e5 / (mu * v[order[1]]);
@@ -330,7 +314,7 @@ mod tests {
         assert!((water.iter().sum::<f64>() - total0).abs() < 1e-15 * total0);
         // any step stays positive
         full(&mut water);
-        advect(&net, &cells, &pr, &v, &fixed, &mut [&mut water], &[mu], 1e6 * h, &mut w);
+        advect(&net, &net.channel_conductance, &cells, &pr, &v, &fixed, &mut [&mut water], &[mu], 1e6 * h, &mut w);
         assert!(water.iter().all(|&m| m >= 0.0));
         assert!((water.iter().sum::<f64>() - total0).abs() < 1e-15 * total0);
     }

@@ -27,7 +27,7 @@ pub fn critical_step(p: &Particles, c: &Interactions, extra: impl Fn(usize) -> f
 }
 
 /// sqrt(m/K) minimised over particles, with plate stiffness for particles on a plate [s].
-/// The time step of a run is `numerics.dt_safety` times this (`specimen::build` sets it once;
+/// The time step of a run is `numerics.dt_safety` times this (`specimen::initial_state` sets it once;
 /// the pore fluid adds no bound: its exchange is implicit).
 pub fn stable_step(state: &State, law: &ContactLaw) -> f64 {
     let p = &state.particles;

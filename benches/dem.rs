@@ -10,7 +10,7 @@ use criterion::{BatchSize, BenchmarkId, Criterion, Throughput, criterion_group, 
 use mesofrac::dem::collide::{self, CollideScratch};
 use mesofrac::dem::law::ContactLaw;
 use mesofrac::dem::{bodies, contacts};
-use mesofrac::replay::hash;
+use mesofrac::replay::{hash, snapshot};
 use mesofrac::run::Job;
 use mesofrac::scene::Scene;
 use std::hint::black_box;
@@ -95,6 +95,14 @@ fn bench_stages(c: &mut Criterion) {
         b.iter(|| one.install(|| black_box(contacts::compute(&body, &mut inter, law.tan_friction, 0.0, &mut out, &mut normal).len())))
     });
     g.bench_function("snapshot_archive_and_hash", |b| b.iter(|| black_box(hash::state_hash(&job.state))));
+    let mut canonical = job.state.clone();
+    g.bench_function("canonicalize", |b| b.iter(|| black_box(canonical.canonicalize().is_ok())));
+    // one snapshot file as a run writes it: archive, digest, header, write, fsync, rename
+    let dir = std::env::temp_dir().join(format!("mesofrac_bench_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("snap.mfs");
+    g.bench_function("snapshot_file", |b| b.iter(|| black_box(snapshot::write(&file, &job.state, &[0; 32]).unwrap())));
+    let _ = std::fs::remove_dir_all(&dir);
     g.finish();
 }
 
@@ -114,5 +122,12 @@ fn bench_scaling(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_step, bench_wet_step, bench_stages, bench_scaling);
+// criterion's own charts ask plotters for a system "sans-serif" font, which the bundled-font
+// plotters build of this crate does not have (the chart panics); the numbers are printed and
+// kept in target/criterion/*/new/estimates.json either way.
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = bench_step, bench_wet_step, bench_stages, bench_scaling
+}
 criterion_main!(benches);

@@ -61,5 +61,12 @@ fn bench_wet_stages(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_wet_stages);
+// criterion's own charts ask plotters for a system "sans-serif" font, which the bundled-font
+// plotters build of this crate does not have (the chart panics); the numbers are printed and
+// kept in target/criterion/*/new/estimates.json either way.
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = bench_wet_stages
+}
 criterion_main!(benches);

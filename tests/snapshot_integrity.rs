@@ -156,3 +156,27 @@ fn resume_refuses_foreign_snapshots_and_damaged_records_naming_the_file() {
         assert!(stderr(&o).contains(needle), "{what}: '{}' does not name {needle}", stderr(&o));
     }
 }
+
+/// Snapshots written behind the run: the records land before the snapshot, the snapshot file
+/// is byte for byte what `encode` makes, the returned hash is the state hash, and a write that
+/// fails is reported (naming the file) at the next call instead of being lost.
+#[test]
+fn snapshots_written_behind_the_run_are_complete_and_errors_surface() {
+    let job = Job::start(Scene::parse(&small_scene_text(2, 100.0), "t").unwrap(), String::new()).unwrap();
+    let t = tempfile::tempdir().unwrap();
+    let dir = t.path();
+    let mut w = snapshot::WriteBehind::default();
+    let (record, snap) = (dir.join("manifest.csv"), dir.join("snap.mfs"));
+    let h = w
+        .submit(&job.state, &[7; 32], |h| snapshot::SnapshotBatch { records: vec![(record.clone(), h.to_hex().as_bytes().to_vec())], path: snap.clone() })
+        .unwrap();
+    w.wait().unwrap();
+    assert_eq!(h.to_hex().to_string(), hash::state_hash(&job.state));
+    assert_eq!(std::fs::read(&snap).unwrap(), snapshot::encode(&job.state, &[7; 32]));
+    assert_eq!(std::fs::read_to_string(&record).unwrap(), hash::state_hash(&job.state));
+    let missing = dir.join("no_such_dir").join("snap.mfs");
+    w.submit(&job.state, &[7; 32], |_| snapshot::SnapshotBatch { records: Vec::new(), path: missing.clone() }).unwrap();
+    let e = w.wait().unwrap_err().to_string();
+    assert!(e.contains("no_such_dir"), "{e}");
+    w.wait().unwrap();
+}

@@ -16,10 +16,10 @@
 //! panic.
 
 use crate::error::{Error, Result};
-use crate::files::atomic_write;
 use crate::state::{ArchivedState, LAYOUT_VERSION, State};
 use rkyv::util::AlignedVec;
-use std::path::Path;
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
 pub const MAGIC: &[u8; 8] = b"MESOFRAC";
 pub const FORMAT_VERSION: u32 = 2;
@@ -39,30 +39,106 @@ pub struct Header {
 
 /// Serialises a state with its header.
 pub fn encode(state: &State, scene_hash: &[u8; 32]) -> Vec<u8> {
-    super::hash::with_state_bytes(state, |payload| encode_payload(payload, scene_hash))
+    super::hash::with_state_bytes(state, |payload| {
+        let mut out = header(payload, &super::hash::digest(payload), scene_hash).to_vec();
+        out.extend_from_slice(payload);
+        out
+    })
 }
 
-fn encode_payload(payload: &[u8], scene_hash: &[u8; 32]) -> Vec<u8> {
-    let h = super::hash::digest(payload);
-    let mut out = Vec::with_capacity(HEADER_LEN + payload.len());
-    out.extend_from_slice(MAGIC);
-    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-    out.extend_from_slice(&LAYOUT_VERSION.to_le_bytes());
-    out.extend_from_slice(scene_hash);
-    out.extend_from_slice(h.as_bytes());
-    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+/// The header of a snapshot of `payload`, whose blake3 is `state_hash`.
+fn header(payload: &[u8], state_hash: &blake3::Hash, scene_hash: &[u8; 32]) -> [u8; HEADER_LEN] {
+    let mut out = [0u8; HEADER_LEN];
+    out[..8].copy_from_slice(MAGIC);
+    out[8..12].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out[12..16].copy_from_slice(&LAYOUT_VERSION.to_le_bytes());
+    out[16..48].copy_from_slice(scene_hash);
+    out[48..80].copy_from_slice(state_hash.as_bytes());
+    out[80..88].copy_from_slice(&(payload.len() as u64).to_le_bytes());
     let check = blake3::hash(&out[..HEADER_V1_LEN]);
-    out.extend_from_slice(check.as_bytes());
-    out.extend_from_slice(payload);
+    out[HEADER_V1_LEN..].copy_from_slice(check.as_bytes());
     out
 }
 
 /// Writes a snapshot atomically; returns the state hash (hex).
 pub fn write(path: &Path, state: &State, scene_hash: &[u8; 32]) -> Result<String> {
-    let bytes = encode(state, scene_hash);
-    let hash = hex(&bytes[48..80]);
-    atomic_write(path, &bytes)?;
-    Ok(hash)
+    super::hash::with_state_bytes(state, |payload| {
+        let h = super::hash::digest(payload);
+        write_payload(path, payload, &h, scene_hash)?;
+        Ok(h.to_hex().to_string())
+    })
+}
+
+/// Writes a snapshot of an archived state (`payload`, whose blake3 is `state_hash`)
+/// atomically, header and payload straight to the file (no copy of the archive).
+pub fn write_payload(path: &Path, payload: &[u8], state_hash: &blake3::Hash, scene_hash: &[u8; 32]) -> Result<()> {
+    let head = header(payload, state_hash, scene_hash);
+    crate::files::write_atomic(path, |w| {
+        w.write_all(&head)?;
+        w.write_all(payload)
+    })
+    .map_err(|e| Error::io(path, e))
+}
+
+/// A snapshot and the records written just before it, in the order they must reach the disk.
+pub struct SnapshotBatch {
+    /// Small files written atomically first, in this order (manifest, curve, ...).
+    pub records: Vec<(PathBuf, Vec<u8>)>,
+    /// The snapshot file.
+    pub path: PathBuf,
+}
+
+/// Writes snapshot batches behind the run, on one background thread: the job archives and
+/// hashes the state (the hash enters the manifest at once), hands the bytes over, and steps on
+/// while the files are written, synced and renamed. One batch is in flight at a time; the
+/// next [`WriteBehind::submit`], [`WriteBehind::wait`] or drop waits for it, so the files
+/// reach the disk in the order they were submitted and a kill at any moment still leaves
+/// records that cover every step up to the last complete snapshot. A write error surfaces at
+/// the next call. The archive buffer travels with the batch and comes back for reuse.
+#[derive(Default)]
+pub struct WriteBehind {
+    pending: Option<std::thread::JoinHandle<(std::io::Result<()>, PathBuf, AlignedVec)>>,
+    buffer: AlignedVec,
+}
+
+impl WriteBehind {
+    /// Waits for the batch in flight; its first error, naming the file.
+    pub fn wait(&mut self) -> Result<()> {
+        let Some(h) = self.pending.take() else { return Ok(()) };
+        let (r, path, buffer) = h.join().expect("the snapshot writer does not panic");
+        self.buffer = buffer;
+        r.map_err(|e| Error::io(&path, e))
+    }
+
+    /// Canonical state -> archive (in the reused buffer) -> blake3, then `before(hash)` (which
+    /// records the hash and returns the batch's records and snapshot path), then the batch is
+    /// written in the background. Returns the state hash.
+    pub fn submit(&mut self, state: &State, scene_hash: &[u8; 32], before: impl FnOnce(&blake3::Hash) -> SnapshotBatch) -> Result<blake3::Hash> {
+        self.wait()?;
+        let payload = super::hash::archive_into(state, std::mem::take(&mut self.buffer));
+        let h = super::hash::digest(&payload);
+        let batch = before(&h);
+        let head = header(&payload, &h, scene_hash);
+        self.pending = Some(std::thread::spawn(move || {
+            for (path, bytes) in &batch.records {
+                if let Err(e) = crate::files::write_atomic(path, |w| w.write_all(bytes)) {
+                    return (Err(e), path.clone(), payload);
+                }
+            }
+            let r = crate::files::write_atomic(&batch.path, |w| {
+                w.write_all(&head)?;
+                w.write_all(&payload)
+            });
+            (r, batch.path, payload)
+        }));
+        Ok(h)
+    }
+}
+
+impl Drop for WriteBehind {
+    fn drop(&mut self) {
+        let _ = self.wait();
+    }
 }
 
 fn hex(b: &[u8]) -> String {

@@ -87,6 +87,8 @@ pub struct Job {
     pub peak_positions: Option<(u64, Vec<f64>, Vec<f64>)>,
     /// The signal that ended [`Job::advance`] early, if any.
     pub interrupted: Option<i32>,
+    /// Snapshot files being written behind the run; [`Job::finish`] waits for them.
+    writes: snapshot::WriteBehind,
 }
 
 impl Job {
@@ -137,6 +139,7 @@ impl Job {
             vtk_frames: Vec::new(),
             peak_positions: None,
             interrupted: None,
+            writes: snapshot::WriteBehind::default(),
         }
     }
 
@@ -200,34 +203,52 @@ impl Job {
         Ok(h)
     }
 
-    /// Writes the manifest and curve so far, then a snapshot (resume point). In this order a
-    /// kill at any moment leaves records that cover at least every step up to the last
-    /// complete snapshot.
-    fn write_snapshot(&mut self, path: &Path) -> Result<()> {
+    /// Writes the manifest and curve so far, then a snapshot (resume point), behind the run
+    /// ([`snapshot::WriteBehind`]). In this order a kill at any moment leaves records that
+    /// cover at least every step up to the last complete snapshot. With `record`, the state's
+    /// hash enters the manifest first (a hash step that is also a snapshot step): the state is
+    /// canonicalised, archived and hashed once for both, and the manifest gets the digest of
+    /// the very bytes the snapshot holds.
+    fn write_snapshot(&mut self, path: &Path, record: bool) -> Result<()> {
         let t0 = Instant::now();
         self.canonicalize()?;
-        if let Some(d) = &self.dir {
-            atomic_write(&d.manifest(), self.manifest.render().as_bytes())?;
-            atomic_write(&d.curve(), curve::render(&self.curve, self.wet()).as_bytes())?;
-            if let Some((step, x, y)) = &self.peak_positions {
-                atomic_write(&d.peak_positions(), &encode_positions(*step, x, y))?;
+        let Job { state, manifest, curve, peak_positions, dir, scene_hash, pipeline, writes, .. } = self;
+        let wet = pipeline.coupling.is_some();
+        writes.submit(state, scene_hash, |h| {
+            if record {
+                manifest.push(state.counters.step, state.counters.time, h.to_hex().to_string());
             }
-        }
-        snapshot::write(path, &self.state, &self.scene_hash)?;
+            let mut records = Vec::new();
+            if let Some(d) = dir.as_ref() {
+                records.push((d.manifest(), manifest.render().into_bytes()));
+                records.push((d.curve(), curve::render(curve, wet).into_bytes()));
+                if let Some((step, x, y)) = peak_positions.as_ref() {
+                    records.push((d.peak_positions(), encode_positions(*step, x, y)));
+                }
+            }
+            snapshot::SnapshotBatch { records, path: path.to_path_buf() }
+        })?;
         self.io_seconds[0] += t0.elapsed().as_secs_f64();
         Ok(())
+    }
+
+    /// The records of a hash step (`hash`), a snapshot step (`snap`, the file to write; `None`
+    /// for a run without a directory), or both: one canonicalisation, and one archive and digest
+    /// when the step is both. Every hash or snapshot step canonicalises, file or not, so replays
+    /// match runs exactly.
+    fn record_step(&mut self, hash: bool, snap: Option<&Path>) -> Result<()> {
+        match snap {
+            Some(path) => self.write_snapshot(path, hash),
+            None if hash => self.record_hash().map(drop),
+            None => self.canonicalize(),
+        }
     }
 
     /// Records step-0 outputs (called once for a fresh run).
     pub fn record_start(&mut self) -> Result<()> {
         self.curve.push(self.curve_row());
-        if self.scene.output.hash_every > 0 {
-            self.record_hash()?;
-        }
-        if let Some(d) = self.dir.clone() {
-            self.write_snapshot(&d.snapshot(0))?;
-        }
-        Ok(())
+        let path = self.dir.as_ref().map(|d| d.snapshot(0));
+        self.record_step(self.scene.output.hash_every > 0, path.as_deref())
     }
 
     /// Advances until a stop rule fires or `step_limit` (total steps) is reached.
@@ -260,15 +281,11 @@ impl Job {
                 }
                 self.io_seconds[1] += t_out.elapsed().as_secs_f64();
             }
-            if out.hash_every > 0 && step.is_multiple_of(out.hash_every) {
-                self.record_hash()?;
-            }
-            if out.snapshot_every > 0 && step.is_multiple_of(out.snapshot_every) {
-                // canonicalise whether or not a file is written, so replays match runs exactly
-                self.canonicalize()?;
-                if let Some(d) = self.dir.clone() {
-                    self.write_snapshot(&d.snapshot(step))?;
-                }
+            let hash = out.hash_every > 0 && step.is_multiple_of(out.hash_every);
+            let snap = out.snapshot_every > 0 && step.is_multiple_of(out.snapshot_every);
+            if hash || snap {
+                let path = if snap { self.dir.as_ref().map(|d| d.snapshot(step)) } else { None };
+                self.record_step(hash, path.as_deref())?;
             }
             if out.vtk_every > 0
                 && (step.is_multiple_of(out.vtk_every) || stop.is_some())
@@ -298,9 +315,14 @@ impl Job {
         if self.curve.last().map(|r| r.step) != Some(step) {
             self.curve.push(self.curve_row());
         }
-        let final_hash = if self.manifest.last_step() == Some(step) { self.manifest.entries.last().unwrap().2.clone() } else { self.record_hash()? };
+        let recorded = self.manifest.last_step() == Some(step);
         if let Some(d) = self.dir.clone() {
-            self.write_snapshot(&d.final_snapshot())?;
+            self.write_snapshot(&d.final_snapshot(), !recorded)?;
+        } else if !recorded {
+            self.record_hash()?;
+        }
+        let final_hash = self.manifest.entries.last().expect("the last step is recorded").2.clone();
+        if let Some(d) = self.dir.clone() {
             let t_out = Instant::now();
             if self.scene.output.pictures {
                 pictures::run_pictures(&d.root, &self.scene, &self.state, &self.curve, self.peak_positions.as_ref())?;
@@ -310,6 +332,10 @@ impl Job {
             }
             self.io_seconds[1] += t_out.elapsed().as_secs_f64();
         }
+        // the final snapshot was written beside the pictures; summary.json comes after it
+        let t_wait = Instant::now();
+        self.writes.wait()?;
+        self.io_seconds[0] += t_wait.elapsed().as_secs_f64();
         self.wall += t_finish.elapsed().as_secs_f64();
         let summary = self.summary(stop, threads, final_hash);
         if let Some(d) = &self.dir {

@@ -23,13 +23,17 @@ pub fn state_bytes(s: &State) -> AlignedVec {
 /// Runs `f` on the archived bytes of the state, archived into a reused buffer.
 pub fn with_state_bytes<R>(s: &State, f: impl FnOnce(&[u8]) -> R) -> R {
     BUFFER.with(|b| {
-        let mut buf = std::mem::take(&mut *b.borrow_mut());
-        buf.clear();
-        let buf = rkyv::api::high::to_bytes_in::<_, rkyv::rancor::Error>(s, buf).expect("archiving plain data cannot fail");
+        let buf = archive_into(s, std::mem::take(&mut *b.borrow_mut()));
         let r = f(&buf);
         *b.borrow_mut() = buf;
         r
     })
+}
+
+/// Archives the state into `buf` (cleared first; its capacity is reused).
+pub fn archive_into(s: &State, mut buf: AlignedVec) -> AlignedVec {
+    buf.clear();
+    rkyv::api::high::to_bytes_in::<_, rkyv::rancor::Error>(s, buf).expect("archiving plain data cannot fail")
 }
 
 /// blake3 of bytes (rayon mode for large inputs; same digest as the serial hash).

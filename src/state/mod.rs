@@ -481,3 +481,27 @@ impl State {
         self.plates.strain()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Canonicalisation turns every -0.0 into 0.0 (also in blocks after the first and in a
+    /// short tail), leaves every other value's bits alone, and names the first non-finite value.
+    #[test]
+    fn canonicalize_clears_negative_zeros_only() {
+        let mut s = State::default();
+        let values: Vec<f64> = (0..200).map(|k| if k % 37 == 5 { -0.0 } else { (k as f64 - 100.0) * 1e-310 }).collect();
+        s.particles.x = values.clone();
+        s.particles.y = vec![-0.0, 1.0, -2.5];
+        s.canonicalize().unwrap();
+        for (k, (a, b)) in s.particles.x.iter().zip(&values).enumerate() {
+            let want = if *b == 0.0 { 0.0f64.to_bits() } else { b.to_bits() };
+            assert_eq!(a.to_bits(), want, "x[{k}]");
+        }
+        assert_eq!(s.particles.y.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), [0.0f64, 1.0, -2.5].map(f64::to_bits));
+        s.particles.vy = vec![0.0, f64::NAN];
+        let e = s.canonicalize().unwrap_err();
+        assert!(e.contains("particles.vy[1]"), "{e}");
+    }
+}

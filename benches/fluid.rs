@@ -39,8 +39,13 @@ fn bench_wet_stages(c: &mut Criterion) {
             for threads in [1usize, 2] {
                 let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
                 let mut j = pool.install(|| job(model, solver, 200));
-                let parts: [(&str, &[Stage]); 4] =
-                    [("fluid_flow", &[Stage::FluidFlow]), ("fluid_forces", &[Stage::FluidForces]), ("fluid_remesh", &[Stage::FluidRemesh]), ("dem", DEM)];
+                let parts: [(&str, &[Stage]); 5] = [
+                    ("fluid_flow", &[Stage::FluidFlow]),
+                    ("fluid_forces", &[Stage::FluidForces]),
+                    ("fluid_geometry", &[Stage::FluidGeometry]),
+                    ("fluid_remesh", &[Stage::FluidRemesh]),
+                    ("dem", DEM),
+                ];
                 for (name, stages) in parts {
                     let id = BenchmarkId::new(format!("{model}/{solver}/{name}"), format!("threads{threads}"));
                     g.bench_function(id, |b| {

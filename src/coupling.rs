@@ -3,8 +3,8 @@
 //! pipeline.
 //!
 //! Order of a coupled step (see `crate::pipeline`):
-//! `collide -> contacts -> fluid_forces -> integrate -> clumps -> plates -> fluid_remesh ->
-//! fluid_flow -> monitor`. Fluid forces are computed from the fluid state at the start of the
+//! `collide -> contacts -> fluid_forces -> integrate -> clumps -> plates -> fluid_geometry ->
+//! fluid_remesh -> fluid_flow -> monitor`. Fluid forces are computed from the fluid state at the start of the
 //! step (a pure function of the state, so a resumed run computes the same forces); the flow
 //! step then sees the particles' new positions and mid-step velocities.
 //!
@@ -20,7 +20,7 @@
 
 use crate::fluid::FluidForces;
 use crate::fluid::mesh::{MeshParams, Packing};
-use crate::fluid::network::{Network, NetworkParams, build_network};
+use crate::fluid::network::{GeometryCheck, Network, NetworkParams, build_network};
 use crate::fluid::params::{Boundary, FluidParams, Phases};
 use crate::fluid::pressure::LinearSolver;
 use crate::fluid::remesh::Contacts;
@@ -170,15 +170,24 @@ impl Coupling {
         }
     }
 
-    /// Stage `fluid_remesh`: on check steps brings the network's walls to the current
-    /// positions, then rebuilds the network when the criterion says so. Returns whether it
-    /// rebuilt, or why it could not.
-    pub fn remesh(&self, s: &mut State) -> Result<bool, String> {
+    /// Stage `fluid_geometry`: on check steps the network's walls follow the particles to
+    /// their current positions (the flow's geometry between rebuilds, and the first half of
+    /// the remesh check); the outcome goes to [`Coupling::remesh`].
+    pub fn follow_particles(&self, s: &mut State) -> Option<GeometryCheck> {
+        let level = self.broken_level(s);
+        let plates = Coupling::plate_ys(s);
+        let p = &s.particles;
+        s.fluid.follow_particles(&p.x, &p.y, &p.radius, plates, level, &self.fluid)
+    }
+
+    /// Stage `fluid_remesh`: rebuilds the network when the criterion says so, given this step's
+    /// [`Coupling::follow_particles`] outcome. Returns whether it rebuilt, or why it could not.
+    pub fn remesh(&self, s: &mut State, geometry: Option<GeometryCheck>) -> Result<bool, String> {
         let level = self.broken_level(s);
         let plates = Coupling::plate_ys(s);
         let (p, c) = (&s.particles, &s.interactions);
         let contacts = Contacts { i: &c.i, j: &c.j, kind: &c.kind, apart: Kind::Candidate as u32 };
-        if !s.fluid.needs_remesh(&p.x, &p.y, &p.radius, plates, &contacts, self.remesh_distance, level, &self.fluid) {
+        if !s.fluid.needs_remesh(&p.x, &p.y, &p.radius, &contacts, self.remesh_distance, level, &self.fluid, geometry) {
             return Ok(false);
         }
         let net = self.network(s)?;

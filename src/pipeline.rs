@@ -23,6 +23,7 @@ use crate::dem::loading::{self, LoadingParams};
 use crate::dem::monitor::{self, Observation, Stop};
 use crate::dem::{clumps, integrate};
 use crate::fluid::FluidForces;
+use crate::fluid::network::GeometryCheck;
 use crate::fluid::step::{StepInfo, StepScratch};
 use crate::scene::Scene;
 use crate::spans;
@@ -38,6 +39,7 @@ pub enum Stage {
     Integrate,
     Clumps,
     Plates,
+    FluidGeometry,
     FluidRemesh,
     FluidFlow,
     Monitor,
@@ -49,6 +51,7 @@ impl Stage {
             Stage::Collide => "collide",
             Stage::Contacts => "contacts",
             Stage::FluidForces => "fluid_forces",
+            Stage::FluidGeometry => "fluid_geometry",
             Stage::FluidRemesh => "fluid_remesh",
             Stage::FluidFlow => "fluid_flow",
             Stage::Clumps => "clumps",
@@ -147,6 +150,8 @@ struct Scratch {
     max_disp2: Option<f64>,
     /// Fluid forces on particles of this step [N].
     fluid_forces: Option<FluidForces>,
+    /// This step's `fluid_geometry` outcome, for its `fluid_remesh` (`None`: no check).
+    geometry: Option<GeometryCheck>,
     /// Scratch of the fluid step (solver caches, assembly and transport buffers); results do
     /// not depend on it.
     fluid: StepScratch,
@@ -213,7 +218,7 @@ impl Pipeline {
         }
         v.push(Stage::Plates);
         if wet {
-            v.extend([Stage::FluidRemesh, Stage::FluidFlow]);
+            v.extend([Stage::FluidGeometry, Stage::FluidRemesh, Stage::FluidFlow]);
         }
         v.push(Stage::Monitor);
         v
@@ -290,6 +295,7 @@ impl Pipeline {
             Stage::Clumps => self.clumps(s),
             Stage::Plates => loading::move_plates(s, &self.params.loading, self.scratch.plate_forces),
             Stage::FluidForces => self.fluid_forces(s),
+            Stage::FluidGeometry => self.fluid_geometry(s),
             Stage::FluidRemesh => return self.fluid_remesh(s),
             Stage::FluidFlow => self.fluid_flow(s),
             Stage::Monitor => return self.monitor(s),
@@ -392,11 +398,20 @@ impl Pipeline {
         }
     }
 
+    /// `fluid_geometry`: on remesh-check steps the pore network's walls follow the particles;
+    /// the outcome waits in the scratch for `fluid_remesh` of the same step.
+    fn fluid_geometry(&mut self, s: &mut State) {
+        if let Some(c) = &self.coupling {
+            self.scratch.geometry = c.follow_particles(s);
+        }
+    }
+
     /// `fluid_remesh`: rebuilds the pore network when the contacts changed it; a failed rebuild
     /// stops the run as unstable.
     fn fluid_remesh(&mut self, s: &mut State) -> Option<Stop> {
+        let geometry = self.scratch.geometry.take();
         if let Some(c) = &self.coupling
-            && let Err(m) = c.remesh(s)
+            && let Err(m) = c.remesh(s, geometry)
         {
             return Some(Stop::Unstable(format!("the pore network could not be rebuilt: {m}")));
         }

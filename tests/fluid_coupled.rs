@@ -58,7 +58,7 @@ fn dry_scene_ignores_fluid_parameters() {
     );
     let mut a = job(&dry);
     let mut b = job(&other);
-    assert!(!a.pipeline.stages.iter().any(|s| matches!(s, Stage::FluidFlow | Stage::FluidRemesh | Stage::FluidForces)));
+    assert!(!a.pipeline.stages.iter().any(|s| matches!(s, Stage::FluidFlow | Stage::FluidGeometry | Stage::FluidRemesh | Stage::FluidForces)));
     assert_eq!(a.state.fluid.network.n_cells(), 0, "a dry scene builds no mesh");
     a.advance(Some(300), |_| {}).unwrap();
     b.advance(Some(300), |_| {}).unwrap();

@@ -138,33 +138,47 @@ impl FluidState {
         (self.steps + 1).is_multiple_of(fp.remesh_check_interval.max(1) as u64)
     }
 
-    /// Remesh criterion, a pure function of the state (see `remesh`): the broken-bond level
-    /// changed since the mesh; or, on a check step (`checks_next`), after the walls, sweeps and
-    /// T2T widths were brought to the current positions, a triangle collapsed or the contacts
+    /// True when the network is rebuilt whatever the geometry says: the broken-bond level
+    /// changed since the mesh, the particle count changed, or `remesh_every` is due.
+    fn rebuild_due(&self, n_particles: usize, broken_now: u64, fp: &FluidParams) -> bool {
+        broken_now != self.broken_ref
+            || n_particles != self.network.n_particles as usize
+            || (fp.remesh_every > 0 && (self.steps + 1).is_multiple_of(fp.remesh_every as u64))
+    }
+
+    /// The geometry half of the remesh check: on a check step (`checks_next`) whose network is
+    /// not rebuilt anyway, brings the walls, sweeps and T2T widths to the current positions
+    /// (x, y, r, plates [bottom y, top y]) and reports collapsed triangles; `None` otherwise.
+    pub fn follow_particles(&mut self, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2], broken_now: u64, fp: &FluidParams) -> Option<network::GeometryCheck> {
+        if self.rebuild_due(x.len(), broken_now, fp) || !self.checks_next(fp) {
+            return None;
+        }
+        Some(network::update_geometry(&mut self.network, x, y, r, plates))
+    }
+
+    /// Remesh criterion, a pure function of the state (see `remesh`): the network is rebuilt
+    /// when [`FluidState::rebuild_due`]; or, on a check step, given the outcome of
+    /// [`FluidState::follow_particles`] (`geometry`), when a triangle collapsed or the contacts
     /// no longer match the mesh by more than `distance` (m).
     #[allow(clippy::too_many_arguments)]
     pub fn needs_remesh(
-        &mut self,
+        &self,
         x: &[f64],
         y: &[f64],
         r: &[f64],
-        plates: [f64; 2],
         contacts: &remesh::Contacts,
         distance: f64,
         broken_now: u64,
         fp: &FluidParams,
+        geometry: Option<network::GeometryCheck>,
     ) -> bool {
-        if broken_now != self.broken_ref || x.len() != self.network.n_particles as usize {
+        if self.rebuild_due(x.len(), broken_now, fp) {
             return true;
         }
-        if fp.remesh_every > 0 && (self.steps + 1).is_multiple_of(fp.remesh_every as u64) {
-            return true;
+        match geometry {
+            Some(g) => g.collapsed > 0 || remesh::topology_changed(&self.network, contacts, x, y, r, distance),
+            None => false,
         }
-        if !self.checks_next(fp) {
-            return false;
-        }
-        let g = network::update_geometry(&mut self.network, x, y, r, plates);
-        g.collapsed > 0 || remesh::topology_changed(&self.network, contacts, x, y, r, distance)
     }
 
     /// Replace the network by `new` (built from the current configuration x, y, r, plates),

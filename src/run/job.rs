@@ -78,7 +78,8 @@ pub struct Job {
     pub manifest: Manifest,
     pub dir: Option<RunDir>,
     pub wall: f64,
-    /// Wall time outside the step [s]: `hash_snapshot` (canonicalise, archive, hash, write)
+    /// Wall time outside the step [s]: `hash_snapshot` (canonicalise, archive, hash; the
+    /// snapshot files are written behind the run, so only waiting for them counts)
     /// and `output` (curve rows, VTK, pictures); reported with the stage timers.
     pub io_seconds: [f64; 2],
     /// VTK frames written (time, step).

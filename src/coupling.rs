@@ -4,9 +4,9 @@
 //!
 //! Order of a coupled step (see `crate::pipeline`):
 //! `collide -> contacts -> fluid_forces -> integrate -> clumps -> plates -> fluid_geometry ->
-//! fluid_remesh -> fluid_flow -> monitor`. Fluid forces are computed from the fluid state at the start of the
-//! step (a pure function of the state, so a resumed run computes the same forces); the flow
-//! step then sees the particles' new positions and mid-step velocities.
+//! fluid_remesh -> fluid_flow -> monitor`. Fluid forces are computed from the fluid state at
+//! the start of the step (a pure function of the state, so a resumed run computes the same
+//! forces); the flow step then sees the particles' new positions and mid-step velocities.
 //!
 //! Remesh criterion (a pure function of the state, see `FluidState::needs_remesh`): checked
 //! every `numerics.remesh_check_interval` steps after the network's geometry follows the

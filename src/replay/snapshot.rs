@@ -71,7 +71,7 @@ pub fn write(path: &Path, state: &State, scene_hash: &[u8; 32]) -> Result<String
 
 /// Writes a snapshot of an archived state (`payload`, whose blake3 is `state_hash`)
 /// atomically, header and payload straight to the file (no copy of the archive).
-pub fn write_payload(path: &Path, payload: &[u8], state_hash: &blake3::Hash, scene_hash: &[u8; 32]) -> Result<()> {
+fn write_payload(path: &Path, payload: &[u8], state_hash: &blake3::Hash, scene_hash: &[u8; 32]) -> Result<()> {
     let head = header(payload, state_hash, scene_hash);
     crate::files::write_atomic(path, |w| {
         w.write_all(&head)?;
@@ -97,7 +97,7 @@ pub struct SnapshotBatch {
 /// the next call. The archive buffer travels with the batch and comes back for reuse.
 #[derive(Default)]
 pub struct WriteBehind {
-    pending: Option<std::thread::JoinHandle<(std::io::Result<()>, PathBuf, AlignedVec)>>,
+    pending: Option<std::thread::JoinHandle<(Result<()>, AlignedVec)>>,
     buffer: AlignedVec,
 }
 
@@ -105,9 +105,9 @@ impl WriteBehind {
     /// Waits for the batch in flight; its first error, naming the file.
     pub fn wait(&mut self) -> Result<()> {
         let Some(h) = self.pending.take() else { return Ok(()) };
-        let (r, path, buffer) = h.join().expect("the snapshot writer does not panic");
+        let (r, buffer) = h.join().expect("the snapshot writer does not panic");
         self.buffer = buffer;
-        r.map_err(|e| Error::io(&path, e))
+        r
     }
 
     /// Canonical state -> archive (in the reused buffer) -> blake3, then `before(hash)` (which
@@ -118,18 +118,11 @@ impl WriteBehind {
         let payload = super::hash::archive_into(state, std::mem::take(&mut self.buffer));
         let h = super::hash::digest(&payload);
         let batch = before(&h);
-        let head = header(&payload, &h, scene_hash);
+        let scene_hash = *scene_hash;
         self.pending = Some(std::thread::spawn(move || {
-            for (path, bytes) in &batch.records {
-                if let Err(e) = crate::files::write_atomic(path, |w| w.write_all(bytes)) {
-                    return (Err(e), path.clone(), payload);
-                }
-            }
-            let r = crate::files::write_atomic(&batch.path, |w| {
-                w.write_all(&head)?;
-                w.write_all(&payload)
-            });
-            (r, batch.path, payload)
+            let written = batch.records.iter().try_for_each(|(path, bytes)| crate::files::atomic_write(path, bytes));
+            let r = written.and_then(|()| write_payload(&batch.path, &payload, &h, &scene_hash));
+            (r, payload)
         }));
         Ok(h)
     }

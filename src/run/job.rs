@@ -319,11 +319,6 @@ impl Job {
         let recorded = self.manifest.last_step() == Some(step);
         if let Some(d) = self.dir.clone() {
             self.write_snapshot(&d.final_snapshot(), !recorded)?;
-        } else if !recorded {
-            self.record_hash()?;
-        }
-        let final_hash = self.manifest.entries.last().expect("the last step is recorded").2.clone();
-        if let Some(d) = self.dir.clone() {
             let t_out = Instant::now();
             if self.scene.output.pictures {
                 pictures::run_pictures(&d.root, &self.scene, &self.state, &self.curve, self.peak_positions.as_ref())?;
@@ -332,7 +327,10 @@ impl Job {
                 }
             }
             self.io_seconds[1] += t_out.elapsed().as_secs_f64();
+        } else if !recorded {
+            self.record_hash()?;
         }
+        let final_hash = self.manifest.entries.last().expect("the last step is recorded").2.clone();
         // the final snapshot was written beside the pictures; summary.json comes after it
         let t_wait = Instant::now();
         self.writes.wait()?;

@@ -486,8 +486,8 @@ impl State {
 mod tests {
     use super::*;
 
-    /// Canonicalisation turns every -0.0 into 0.0 (also in blocks after the first and in a
-    /// short tail), leaves every other value's bits alone, and names the first non-finite value.
+    /// Canonicalisation turns every -0.0 into 0.0, leaves every other value's bits alone
+    /// (negative subnormals included), and names the first non-finite value.
     #[test]
     fn canonicalize_clears_negative_zeros_only() {
         let mut s = State::default();

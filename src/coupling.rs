@@ -18,6 +18,7 @@
 //! conducts as soon as it opens. (Remeshing on every broken bond, as docs/model.md words it, would
 //! rebuild the mesh at nearly every step during cracking.)
 
+use crate::chunks;
 use crate::fluid::FluidForces;
 use crate::fluid::mesh::{MeshParams, Packing};
 use crate::fluid::network::{GeometryCheck, Network, NetworkParams, build_network};
@@ -99,26 +100,42 @@ impl Coupling {
 
     /// S2S apertures from the DEM: each S2S channel's opening becomes its contact's current
     /// opening (0 while bonded; distance beyond the rest distance once broken or for a later
-    /// contact; distance beyond touching when the pair has left the interaction list). One
-    /// merge of the channels (sorted by pair) with the interactions (sorted by pair).
+    /// contact; distance beyond touching when the pair has left the interaction list). A merge
+    /// of the channels (sorted by pair) with the interactions (sorted by pair), in fixed chunks
+    /// of channels (each chunk starts its merge at its first pair by bisection, where the whole
+    /// merge would be), in parallel; `open` is scratch for the openings (m), in pair order.
     #[inline(never)]
-    pub fn update_apertures(s: &mut State) {
+    pub fn update_apertures(s: &mut State, open: &mut Vec<f64>) {
         let (c, p) = (&s.interactions, &s.particles);
         let net = &mut s.fluid.network;
-        let mut k = 0usize;
-        for idx in 0..net.s2s_by_pair.len() {
-            let ch = net.s2s_by_pair[idx] as usize;
-            let [i, j] = net.channel_vertices[ch];
-            while k < c.len() && (c.i[k], c.j[k]) < (i, j) {
-                k += 1;
+        let (by_pair, vertices) = (&net.s2s_by_pair, &net.channel_vertices);
+        let m = by_pair.len();
+        open.resize(m, 0.0);
+        let before = |k: usize, pair: (u32, u32)| (c.i[k], c.j[k]) < pair;
+        chunks::map(crate::fluid::parallel(m), chunks::FLUID, &mut open[..], |q, out| {
+            let first = q * chunks::FLUID;
+            let [i0, j0] = vertices[by_pair[first] as usize];
+            // the first interaction not before the chunk's first pair
+            let (mut k, mut hi) = (0usize, c.len());
+            while k < hi {
+                let mid = k + (hi - k) / 2;
+                if before(mid, (i0, j0)) { k = mid + 1 } else { hi = mid }
             }
-            let open = if k < c.len() && (c.i[k], c.j[k]) == (i, j) {
-                contact_opening(c, p, k)
-            } else {
-                let (iu, ju) = (i as usize, j as usize);
-                (centre_distance(p, iu, ju) - p.radius[iu] - p.radius[ju]).max(0.0)
-            };
-            net.set_s2s_opening(ch, open);
+            for (t, o) in out.iter_mut().enumerate() {
+                let [i, j] = vertices[by_pair[first + t] as usize];
+                while k < c.len() && before(k, (i, j)) {
+                    k += 1;
+                }
+                *o = if k < c.len() && (c.i[k], c.j[k]) == (i, j) {
+                    contact_opening(c, p, k)
+                } else {
+                    let (iu, ju) = (i as usize, j as usize);
+                    (centre_distance(p, iu, ju) - p.radius[iu] - p.radius[ju]).max(0.0)
+                };
+            }
+        });
+        for (idx, &o) in open.iter().enumerate() {
+            net.set_s2s_opening(net.s2s_by_pair[idx] as usize, o);
         }
     }
 
@@ -201,7 +218,7 @@ impl Coupling {
         let plate_vy = [0.0, if s.plates.active != 0 { s.plates.top_velocity } else { 0.0 }];
         let dt = s.counters.dt;
         if s.fluid.exchanges_next(&self.fluid) {
-            Coupling::update_apertures(s);
+            Coupling::update_apertures(s, &mut scratch.openings);
         }
         let info = s.fluid.step(scratch, &s.particles.vx, &s.particles.vy, plate_vy, dt, &self.fluid);
         let c = &mut s.counters;

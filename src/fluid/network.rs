@@ -993,15 +993,19 @@ pub fn update_geometry(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], plate
     // -sum (p - p0) dV/dt exactly (the coupling is symmetric and conserves energy); a sweep on
     // an edge between two cells pushes its end particles with the pressure difference across
     // it, which the exchange keeps small
-    for (w, v) in wv.iter().enumerate() {
-        net.wall_ax[w] = v[0];
-        net.wall_ay[w] = v[1];
-    }
-    for k in 0..nw {
-        let v = wv[net.cell_wall[k] as usize];
-        net.wall_rx[k] = v[0];
-        net.wall_ry[k] = v[1];
-    }
+    let par = super::parallel(nw);
+    let wv = &wv;
+    crate::chunks::map(par, crate::chunks::FLUID, (&mut net.wall_ax[..], &mut net.wall_ay[..]), |q, (ax, ay)| {
+        for (t, (ax, ay)) in ax.iter_mut().zip(ay.iter_mut()).enumerate() {
+            [*ax, *ay] = wv[q * crate::chunks::FLUID + t];
+        }
+    });
+    let cell_wall = &net.cell_wall;
+    crate::chunks::map(par, crate::chunks::FLUID, (&mut net.wall_rx[..], &mut net.wall_ry[..]), |q, (rx, ry)| {
+        for (t, (rx, ry)) in rx.iter_mut().zip(ry.iter_mut()).enumerate() {
+            [*rx, *ry] = wv[cell_wall[q * crate::chunks::FLUID + t] as usize];
+        }
+    });
     // T2T widths: the current gap of the edge
     for c in 0..net.n_channels() {
         if net.channel_kind[c] == CHANNEL_T2T {

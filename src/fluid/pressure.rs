@@ -355,14 +355,11 @@ pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 2]], p: &[f64], sys: &m
         let (mut d, mut b) = (coef[c][0], 0.0);
         let mut q = 0;
         for (k, o) in st.cells.of_cell(c) {
-            let po = p[o];
-            let lam = if pc > po {
-                lc
-            } else if po > pc {
-                coef[o][1]
-            } else {
-                0.5 * (lc + coef[o][1])
-            };
+            let (po, lo) = (p[o], coef[o][1]);
+            // upwind mobility as selects, not branches (which side is upwind is a coin toss)
+            let tie = 0.5 * (lc + lo);
+            let lam = if pc > po { lc } else { tie };
+            let lam = if po > pc { lo } else { lam };
             let t = g[k] * lam;
             d += t;
             b -= t * (pc - po);

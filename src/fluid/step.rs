@@ -62,6 +62,9 @@ pub struct StepScratch {
     pn: Vec<f64>,
     /// Per channel: the conductance with the inertial correction (`FluidParams::channel_loss`).
     g_eff: Vec<f64>,
+    /// Per S2S channel in pair order: the opening (m) the DEM gives it
+    /// (`Coupling::update_apertures`).
+    pub openings: Vec<f64>,
 }
 
 /// Cell kinds of the local pass.

@@ -70,9 +70,10 @@ fn explicit(
         }
         let mut out = 0.0;
         for (k, o) in cells.of_cell(c) {
-            if p[c] > p[o] {
-                out += g[k] * (p[c] - p[o]);
-            }
+            // a select, not a branch: which side is upwind is a coin toss per channel; adding
+            // +0.0 to a sum of non-negative terms leaves it unchanged
+            let q = g[k] * (p[c] - p[o]);
+            out += if p[c] > p[o] { q } else { 0.0 };
         }
         h * out / (mu * v_eff[c])
     };
@@ -83,15 +84,11 @@ fn explicit(
     }
     let ms: &[f64] = m;
     let flux = |k: usize, a: usize, b: usize| -> f64 {
-        // mass carried from a to b over h (negative when b is upwind)
+        // mass carried from a to b over h (negative when b is upwind); the upwind cell is a
+        // select, not a branch (a coin toss per channel); on a tie dp = 0 makes it +-0
         let dp = p[a] - p[b];
-        if dp > 0.0 {
-            h * g[k] * dp * ms[a] / (mu * v_eff[a])
-        } else if dp < 0.0 {
-            h * g[k] * dp * ms[b] / (mu * v_eff[b])
-        } else {
-            0.0
-        }
+        let up = if dp > 0.0 { a } else { b };
+        h * g[k] * dp * ms[up] / (mu * v_eff[up])
     };
     let new = |c: usize| -> f64 {
         if fixed[c] {

@@ -258,13 +258,18 @@ impl Blocks {
         chunks::map_pieces(super::parallel(self.members.len()), parts, one);
     }
 
-    /// z_B = A_BB^-1 r_B for every block (z outside the blocks untouched).
-    fn apply(&self, fac: &[f64], r: &[f64], z: &mut [f64]) {
-        let solve = |k: usize| -> Vec<f64> {
+    /// z_B = A_BB^-1 r_B for every block (z outside the blocks untouched). `y` is scratch: the
+    /// blocks' solutions side by side in block order (`start`), solved in place in fixed groups
+    /// of `BLOCK_GROUP` blocks (in parallel on large systems; each block's arithmetic is the
+    /// same in any grouping), then written to their unknowns.
+    fn apply(&self, fac: &[f64], r: &[f64], z: &mut [f64], y: &mut Vec<f64>) {
+        let solve = |k: usize, y: &mut [f64]| {
             let ids = &self.members[self.start[k] as usize..self.start[k + 1] as usize];
             let nb = ids.len();
             let f = &fac[self.fac_start[k]..self.fac_start[k + 1]];
-            let mut y: Vec<f64> = ids.iter().map(|&i| r[i as usize]).collect();
+            for (yq, &i) in y.iter_mut().zip(ids) {
+                *yq = r[i as usize];
+            }
             for i in 0..nb {
                 let mut s = y[i];
                 for q in 0..i {
@@ -279,17 +284,32 @@ impl Blocks {
                 }
                 y[i] = s / f[i * nb + i];
             }
-            y
         };
-        // one block per piece
-        let sols: Vec<Vec<f64>> = chunks::map(super::parallel(self.members.len()), 1, 0..self.len(), |k, _| solve(k));
-        for (k, y) in sols.into_iter().enumerate() {
-            for (q, &i) in self.members[self.start[k] as usize..self.start[k + 1] as usize].iter().enumerate() {
-                z[i as usize] = y[q];
+        y.resize(self.members.len(), 0.0);
+        let mut groups: Vec<(usize, &mut [f64])> = Vec::with_capacity(self.len().div_ceil(BLOCK_GROUP));
+        let mut rest: &mut [f64] = y;
+        for k0 in (0..self.len()).step_by(BLOCK_GROUP) {
+            let k1 = (k0 + BLOCK_GROUP).min(self.len());
+            let (h, t) = rest.split_at_mut((self.start[k1] - self.start[k0]) as usize);
+            groups.push((k0, h));
+            rest = t;
+        }
+        chunks::map_pieces(super::parallel(self.members.len()), groups, |_, (k0, ys)| {
+            let mut at = 0;
+            for k in k0..(k0 + BLOCK_GROUP).min(self.len()) {
+                let nb = (self.start[k + 1] - self.start[k]) as usize;
+                solve(k, &mut ys[at..at + nb]);
+                at += nb;
             }
+        });
+        for (&i, &v) in self.members.iter().zip(y.iter()) {
+            z[i as usize] = v;
         }
     }
 }
+
+/// Blocks per parallel piece of the block preconditioner's solve.
+const BLOCK_GROUP: usize = 256;
 
 impl Structure {
     /// Rebuilds the structure when the network (identified by `remeshes` and its sizes) changed.
@@ -528,7 +548,7 @@ impl SpdSolver {
         for v in [&mut w.r, &mut w.z, &mut w.p, &mut w.ap] {
             v.resize(n, 0.0);
         }
-        let (dinv, fac, r, z, pdir, ap) = (&w.dinv[..], &w.fac[..], &mut w.r[..], &mut w.z[..], &mut w.p[..], &mut w.ap[..]);
+        let (dinv, fac, r, z, pdir, ap, yb) = (&w.dinv[..], &w.fac[..], &mut w.r[..], &mut w.z[..], &mut w.p[..], &mut w.ap[..], &mut w.block_y);
         // (A v)_i = d_i v_i - sum_p vals_p v_col(p), in row order
         let row = |v: &[f64], i: usize| -> f64 {
             let (s0, e) = (start[i] as usize, start[i + 1] as usize);
@@ -547,7 +567,7 @@ impl SpdSolver {
             [*ri * *zi, *ri * *ri]
         });
         if let Some(bk) = blocks {
-            bk.apply(fac, r, z);
+            bk.apply(fac, r, z, yb);
             rz = chunked_sum(n, |i| [r[i] * z[i]])[0];
         }
         pdir.copy_from_slice(z);
@@ -575,7 +595,7 @@ impl SpdSolver {
                 [*ri * *zi, *ri * *ri]
             });
             if let Some(bk) = blocks {
-                bk.apply(fac, r, z);
+                bk.apply(fac, r, z, yb);
                 rz_new = chunked_sum(n, |i| [r[i] * z[i]])[0];
             }
             let beta = rz_new / rz;
@@ -644,6 +664,8 @@ struct CgWork {
     z: Vec<f64>,
     p: Vec<f64>,
     ap: Vec<f64>,
+    /// The block solutions of the preconditioner, in block order (`Blocks::apply`).
+    block_y: Vec<f64>,
 }
 
 #[cfg(test)]

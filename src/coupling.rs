@@ -100,37 +100,58 @@ impl Coupling {
 
     /// S2S apertures from the DEM: each S2S channel's opening becomes its contact's current
     /// opening (0 while bonded; distance beyond the rest distance once broken or for a later
-    /// contact; distance beyond touching when the pair has left the interaction list). A merge
-    /// of the channels (sorted by pair) with the interactions (sorted by pair), in fixed chunks
-    /// of channels (each chunk starts its merge at its first pair by bisection, where the whole
-    /// merge would be), in parallel; `open` is scratch for the openings (m), in pair order.
+    /// contact; distance beyond touching when the pair has left the interaction list). The
+    /// interactions are sorted by (i, j) without repeats, so a pair has at most one. Each channel
+    /// first tries the interaction it found last time (`hint`, checked before use: the list
+    /// changes only at contact-list rebuilds); otherwise a merge of the channels (sorted by
+    /// pair) with the interactions finds it, in fixed chunks of channels (each chunk starts its
+    /// merge at its first pair by bisection), in parallel. `open` is scratch for the openings
+    /// (m), `hint` for the interaction of each channel, both in pair order; what a channel gets
+    /// does not depend on the hint.
     #[inline(never)]
-    pub fn update_apertures(s: &mut State, open: &mut Vec<f64>) {
+    pub fn update_apertures(s: &mut State, open: &mut Vec<f64>, hint: &mut Vec<u32>) {
         let (c, p) = (&s.interactions, &s.particles);
         let net = &mut s.fluid.network;
         let (by_pair, vertices) = (&net.s2s_by_pair, &net.channel_vertices);
         let m = by_pair.len();
         open.resize(m, 0.0);
+        hint.resize(m, u32::MAX);
         let before = |k: usize, pair: (u32, u32)| (c.i[k], c.j[k]) < pair;
-        chunks::map(crate::fluid::parallel(m), chunks::FLUID, &mut open[..], |q, out| {
+        let is = |k: usize, pair: (u32, u32)| k < c.len() && (c.i[k], c.j[k]) == pair;
+        chunks::map(crate::fluid::parallel(m), chunks::FLUID, (&mut open[..], &mut hint[..]), |q, (out, hints)| {
             let first = q * chunks::FLUID;
-            let [i0, j0] = vertices[by_pair[first] as usize];
-            // the first interaction not before the chunk's first pair
-            let (mut k, mut hi) = (0usize, c.len());
-            while k < hi {
-                let mid = k + (hi - k) / 2;
-                if before(mid, (i0, j0)) { k = mid + 1 } else { hi = mid }
-            }
-            for (t, o) in out.iter_mut().enumerate() {
+            // merge cursor: None until a hint misses, then the first interaction not before
+            // the pair (found by bisection once, advanced from there)
+            let mut k: Option<usize> = None;
+            for (t, (o, h)) in out.iter_mut().zip(hints.iter_mut()).enumerate() {
                 let [i, j] = vertices[by_pair[first + t] as usize];
-                while k < c.len() && before(k, (i, j)) {
-                    k += 1;
-                }
-                *o = if k < c.len() && (c.i[k], c.j[k]) == (i, j) {
-                    contact_opening(c, p, k)
+                let found = if is(*h as usize, (i, j)) {
+                    Some(*h as usize)
                 } else {
-                    let (iu, ju) = (i as usize, j as usize);
-                    (centre_distance(p, iu, ju) - p.radius[iu] - p.radius[ju]).max(0.0)
+                    let mut at = match k {
+                        Some(at) => at,
+                        None => {
+                            let (mut lo, mut hi) = (0usize, c.len());
+                            while lo < hi {
+                                let mid = lo + (hi - lo) / 2;
+                                if before(mid, (i, j)) { lo = mid + 1 } else { hi = mid }
+                            }
+                            lo
+                        }
+                    };
+                    while at < c.len() && before(at, (i, j)) {
+                        at += 1;
+                    }
+                    k = Some(at);
+                    is(at, (i, j)).then_some(at)
+                };
+                *h = found.map_or(u32::MAX, |f| f as u32);
+                *o = match found {
+                    Some(f) => contact_opening(c, p, f),
+                    None => {
+                        let (iu, ju) = (i as usize, j as usize);
+                        (centre_distance(p, iu, ju) - p.radius[iu] - p.radius[ju]).max(0.0)
+                    }
                 };
             }
         });
@@ -218,7 +239,7 @@ impl Coupling {
         let plate_vy = [0.0, if s.plates.active != 0 { s.plates.top_velocity } else { 0.0 }];
         let dt = s.counters.dt;
         if s.fluid.exchanges_next(&self.fluid) {
-            Coupling::update_apertures(s, &mut scratch.openings);
+            Coupling::update_apertures(s, &mut scratch.openings, &mut scratch.opening_hints);
         }
         let info = s.fluid.step(scratch, &s.particles.vx, &s.particles.vy, plate_vy, dt, &self.fluid);
         let c = &mut s.counters;

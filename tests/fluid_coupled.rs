@@ -231,6 +231,25 @@ fn cracks_conduct_as_they_open_without_a_remesh() {
         assert!((net.channel_conductance[c] - g).abs() <= 1e-15 * g);
     }
     assert!(open > 0, "no S2S channel opened although {} bonds broke", s.counters.broken.iter().sum::<u64>());
+    // the openings do not depend on the interaction each channel remembers from the last
+    // update (a guess checked before use): none, the right ones, or wrong ones
+    let mut openings = Vec::new();
+    let mut hints = Vec::new();
+    let with = |hints: &mut Vec<u32>, openings: &mut Vec<f64>| {
+        let mut st = j.state.clone();
+        st.fluid.network.channel_opening.iter_mut().for_each(|o| *o = -1.0);
+        mesofrac::coupling::Coupling::update_apertures(&mut st, openings, hints);
+        st.fluid.network.channel_opening
+    };
+    let fresh = with(&mut hints, &mut openings);
+    assert!(fresh.iter().any(|&o| o > 0.0), "open channels after the update");
+    assert!(hints.iter().any(|&h| h != u32::MAX), "some channels found their interaction");
+    assert_eq!(with(&mut hints, &mut openings), fresh, "with the hints of the last update");
+    let n = s.interactions.len() as u32;
+    for h in hints.iter_mut() {
+        *h = if *h == u32::MAX { 0 } else { (*h + 1) % n };
+    }
+    assert_eq!(with(&mut hints, &mut openings), fresh, "with wrong hints");
 }
 
 /// The reference wet specimen (16.8k cells, above the size where the fluid loops run in

@@ -65,6 +65,9 @@ pub struct StepScratch {
     /// Per S2S channel in pair order: the opening (m) the DEM gives it
     /// (`Coupling::update_apertures`).
     pub openings: Vec<f64>,
+    /// Per S2S channel in pair order: the index of its interaction at the last update
+    /// (u32::MAX: none), a guess that `update_apertures` checks before use.
+    pub opening_hints: Vec<u32>,
 }
 
 /// Cell kinds of the local pass.

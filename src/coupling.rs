@@ -105,7 +105,7 @@ impl Coupling {
     /// first tries the interaction it found last time (`hint`, checked before use: the list
     /// changes only at contact-list rebuilds); otherwise a merge of the channels (sorted by
     /// pair) with the interactions finds it, in fixed chunks of channels (each chunk starts its
-    /// merge at its first pair by bisection), in parallel. `open` is scratch for the openings
+    /// merge at its first missed pair's particle, by bisection), in parallel. `open` is scratch for the openings
     /// (m), `hint` for the interaction of each channel, both in pair order; what a channel gets
     /// does not depend on the hint.
     #[inline(never)]
@@ -121,24 +121,14 @@ impl Coupling {
         chunks::map(crate::fluid::parallel(m), chunks::FLUID, (&mut open[..], &mut hint[..]), |q, (out, hints)| {
             let first = q * chunks::FLUID;
             // merge cursor: None until a hint misses, then the first interaction not before
-            // the pair (found by bisection once, advanced from there)
+            // the pair (the first of its particle i by bisection, advanced from there)
             let mut k: Option<usize> = None;
             for (t, (o, h)) in out.iter_mut().zip(hints.iter_mut()).enumerate() {
                 let [i, j] = vertices[by_pair[first + t] as usize];
                 let found = if is(*h as usize, (i, j)) {
                     Some(*h as usize)
                 } else {
-                    let mut at = match k {
-                        Some(at) => at,
-                        None => {
-                            let (mut lo, mut hi) = (0usize, c.len());
-                            while lo < hi {
-                                let mid = lo + (hi - lo) / 2;
-                                if before(mid, (i, j)) { lo = mid + 1 } else { hi = mid }
-                            }
-                            lo
-                        }
-                    };
+                    let mut at = k.unwrap_or_else(|| c.i.partition_point(|&a| a < i));
                     while at < c.len() && before(at, (i, j)) {
                         at += 1;
                     }

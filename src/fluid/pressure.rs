@@ -286,20 +286,19 @@ impl Blocks {
             }
         };
         y.resize(self.members.len(), 0.0);
-        let mut groups: Vec<(usize, &mut [f64])> = Vec::with_capacity(self.len().div_ceil(BLOCK_GROUP));
+        let mut groups: Vec<(std::ops::Range<usize>, &mut [f64])> = Vec::with_capacity(self.len().div_ceil(BLOCK_GROUP));
         let mut rest: &mut [f64] = y;
         for k0 in (0..self.len()).step_by(BLOCK_GROUP) {
             let k1 = (k0 + BLOCK_GROUP).min(self.len());
             let (h, t) = rest.split_at_mut((self.start[k1] - self.start[k0]) as usize);
-            groups.push((k0, h));
+            groups.push((k0..k1, h));
             rest = t;
         }
-        chunks::map_pieces(super::parallel(self.members.len()), groups, |_, (k0, ys)| {
-            let mut at = 0;
-            for k in k0..(k0 + BLOCK_GROUP).min(self.len()) {
-                let nb = (self.start[k + 1] - self.start[k]) as usize;
-                solve(k, &mut ys[at..at + nb]);
-                at += nb;
+        chunks::map_pieces(super::parallel(self.members.len()), groups, |_, (blocks, ys)| {
+            let base = self.start[blocks.start] as usize;
+            for k in blocks {
+                let (a, e) = (self.start[k] as usize - base, self.start[k + 1] as usize - base);
+                solve(k, &mut ys[a..e]);
             }
         });
         for (&i, &v) in self.members.iter().zip(y.iter()) {

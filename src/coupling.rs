@@ -26,7 +26,7 @@ use crate::fluid::params::{Boundary, FluidParams, Phases};
 use crate::fluid::pressure::LinearSolver;
 use crate::fluid::remesh::Contacts;
 use crate::fluid::state::FluidState;
-use crate::fluid::step::{StepInfo, StepScratch};
+use crate::fluid::step::{ApertureScratch, StepInfo, StepScratch};
 use crate::scene::{self, FluidModel, Scene};
 use crate::state::{Kind, State};
 
@@ -105,11 +105,17 @@ impl Coupling {
     /// first tries the interaction it found last time (`hint`, checked before use: the list
     /// changes only at contact-list rebuilds); otherwise a merge of the channels (sorted by
     /// pair) with the interactions finds it, in fixed chunks of channels (each chunk starts its
-    /// merge at its first missed pair's particle, by bisection), in parallel. `open` is scratch for the openings
-    /// (m), `hint` for the interaction of each channel, both in pair order; what a channel gets
-    /// does not depend on the hint.
+    /// merge at its first missed pair's particle, by bisection), in parallel; the openings then
+    /// reach the channels in channel order, also in parallel. What a channel gets does not
+    /// depend on the hint.
     #[inline(never)]
-    pub fn update_apertures(s: &mut State, open: &mut Vec<f64>, hint: &mut Vec<u32>) {
+    pub fn update_apertures(s: &mut State, w: &mut ApertureScratch) {
+        let key = (s.fluid.remeshes, s.fluid.network.n_channels(), s.fluid.network.s2s_by_pair.len());
+        if w.key != Some(key) || w.slot.len() != key.1 {
+            w.slot = s.fluid.network.s2s_slots();
+            w.key = Some(key);
+        }
+        let (open, hint) = (&mut w.open, &mut w.hint);
         let (c, p) = (&s.interactions, &s.particles);
         let net = &mut s.fluid.network;
         let (by_pair, vertices) = (&net.s2s_by_pair, &net.channel_vertices);
@@ -145,9 +151,7 @@ impl Coupling {
                 };
             }
         });
-        for (idx, &o) in open.iter().enumerate() {
-            net.set_s2s_opening(net.s2s_by_pair[idx] as usize, o);
-        }
+        net.set_s2s_openings(&w.slot, open);
     }
 
     fn plates(s: &State) -> Option<[f64; 2]> {
@@ -229,7 +233,7 @@ impl Coupling {
         let plate_vy = [0.0, if s.plates.active != 0 { s.plates.top_velocity } else { 0.0 }];
         let dt = s.counters.dt;
         if s.fluid.exchanges_next(&self.fluid) {
-            Coupling::update_apertures(s, &mut scratch.openings, &mut scratch.opening_hints);
+            Coupling::update_apertures(s, &mut scratch.apertures);
         }
         let info = s.fluid.step(scratch, &s.particles.vx, &s.particles.vy, plate_vy, dt, &self.fluid);
         let c = &mut s.counters;

@@ -233,23 +233,34 @@ fn cracks_conduct_as_they_open_without_a_remesh() {
     assert!(open > 0, "no S2S channel opened although {} bonds broke", s.counters.broken.iter().sum::<u64>());
     // the openings do not depend on the interaction each channel remembers from the last
     // update (a guess checked before use): none, the right ones, or wrong ones
-    let mut openings = Vec::new();
-    let mut hints = Vec::new();
-    let with = |hints: &mut Vec<u32>, openings: &mut Vec<f64>| {
+    let mut scratch = mesofrac::fluid::ApertureScratch::default();
+    let with = |scratch: &mut mesofrac::fluid::ApertureScratch| {
         let mut st = j.state.clone();
         st.fluid.network.channel_opening.iter_mut().for_each(|o| *o = -1.0);
-        mesofrac::coupling::Coupling::update_apertures(&mut st, openings, hints);
-        st.fluid.network.channel_opening
+        mesofrac::coupling::Coupling::update_apertures(&mut st, scratch);
+        st.fluid.network
     };
-    let fresh = with(&mut hints, &mut openings);
-    assert!(fresh.iter().any(|&o| o > 0.0), "open channels after the update");
-    assert!(hints.iter().any(|&h| h != u32::MAX), "some channels found their interaction");
-    assert_eq!(with(&mut hints, &mut openings), fresh, "with the hints of the last update");
+    let fresh = with(&mut scratch);
+    assert!(fresh.channel_opening.iter().any(|&o| o > 0.0), "open channels after the update");
+    assert!(scratch.hint.iter().any(|&h| h != u32::MAX), "some channels found their interaction");
+    // every S2S channel got its pair's opening, with its width and conductance (the T2T
+    // channels kept theirs)
+    for (k, &c) in fresh.s2s_by_pair.iter().enumerate() {
+        let c = c as usize;
+        assert_eq!(fresh.channel_opening[c], scratch.open[k], "channel {c}");
+        assert_eq!(fresh.channel_width[c], w0 + scratch.open[k]);
+    }
+    assert_eq!(fresh.channel_opening.iter().filter(|&&o| o == -1.0).count(), fresh.n_channels() - fresh.s2s_by_pair.len(), "T2T channels untouched");
+    let same = |a: &mesofrac::fluid::network::Network, b: &mesofrac::fluid::network::Network| {
+        a.channel_opening == b.channel_opening && a.channel_width == b.channel_width && a.channel_conductance == b.channel_conductance
+    };
+    assert!(same(&with(&mut scratch), &fresh), "with the hints of the last update");
     let n = s.interactions.len() as u32;
-    for h in hints.iter_mut() {
+    for h in scratch.hint.iter_mut() {
         *h = if *h == u32::MAX { 0 } else { (*h + 1) % n };
     }
-    assert_eq!(with(&mut hints, &mut openings), fresh, "with wrong hints");
+    assert!(same(&with(&mut scratch), &fresh), "with wrong hints");
+    assert!(same(&with(&mut mesofrac::fluid::ApertureScratch::default()), &fresh), "with a fresh scratch");
 }
 
 /// The reference wet specimen (16.8k cells, above the size where the fluid loops run in

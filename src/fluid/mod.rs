@@ -118,4 +118,4 @@ pub use permeability::{FlowAxis, PermeabilityResult, calibrate_w0, permeability}
 pub use pressure::{LinearSolver, SolveInfo, SpdSolver};
 pub use remesh::{transfer, transfer_weights};
 pub use state::FluidState;
-pub use step::{StepInfo, StepScratch};
+pub use step::{ApertureScratch, StepInfo, StepScratch};

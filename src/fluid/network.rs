@@ -101,7 +101,7 @@ pub struct Network {
     /// Contact index of an S2S channel at the mesh (NONE for T2T).
     pub channel_contact: Vec<u32>,
     /// Opening added to w0 (m): 0 while bonded, the contact opening once broken; 0 for T2T.
-    /// Kept current between remeshes by `set_s2s_opening` (from `Coupling::update_apertures`).
+    /// Kept current between remeshes by `set_s2s_openings` (from `Coupling::update_apertures`).
     pub channel_opening: Vec<f64>,
     /// The two vertices of the channel's edge, ascending: the contact's particles (S2S), the
     /// edge's vertices (T2T).
@@ -188,18 +188,38 @@ impl Network {
             }
         }
     }
-    /// New openings (m, >= 0) for S2S channels: width w0 + opening, conductance recomputed.
-    pub fn set_s2s_opening(&mut self, c: usize, opening: f64) {
-        if self.channel_opening[c] != opening {
-            self.channel_opening[c] = opening;
-            let w = self.residual_aperture + opening;
-            self.set_width(c, w);
-        }
-    }
     /// Channel c gets width w (m) and the cubic-law conductance w^3 t / (12 L).
     fn set_width(&mut self, c: usize, w: f64) {
         self.channel_width[c] = w;
         self.channel_conductance[c] = conductance(w, self.thickness, self.channel_length[c]);
+    }
+    /// Per channel c, the slot of [`Network::s2s_by_pair`] that lists it (`u32::MAX` for T2T
+    /// channels): the inverse of that list.
+    pub fn s2s_slots(&self) -> Vec<u32> {
+        let mut slot = vec![u32::MAX; self.n_channels()];
+        for (k, &c) in self.s2s_by_pair.iter().enumerate() {
+            slot[c as usize] = k as u32;
+        }
+        slot
+    }
+    /// Every S2S channel c takes the opening `opening[slot[c]]` (m), when it changed, with the
+    /// width w0 + opening and its cubic-law conductance: in channel order, one channel per slot in fixed chunks (parallel on large networks);
+    /// `slot` is [`Network::s2s_slots`] and `opening` is in pair order.
+    pub fn set_s2s_openings(&mut self, slot: &[u32], opening: &[f64]) {
+        let n = self.n_channels();
+        let (w0, t, length) = (self.residual_aperture, self.thickness, &self.channel_length);
+        let arrays = (&mut self.channel_opening[..], &mut self.channel_width[..], &mut self.channel_conductance[..]);
+        crate::chunks::map(super::parallel(n), crate::chunks::FLUID, arrays, |q, (o, w, g)| {
+            for (e, (o, (w, g))) in o.iter_mut().zip(w.iter_mut().zip(g.iter_mut())).enumerate() {
+                let c = q * crate::chunks::FLUID + e;
+                let k = slot[c];
+                if k != u32::MAX && *o != opening[k as usize] {
+                    *o = opening[k as usize];
+                    *w = w0 + *o;
+                    *g = conductance(*w, t, length[c]);
+                }
+            }
+        });
     }
     /// Total pore volume at the mesh (m^3, reservoirs excluded), serial sum in cell order.
     pub fn total_volume(&self) -> f64 {
@@ -1006,16 +1026,27 @@ pub fn update_geometry(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], plate
             [*rx, *ry] = wv[cell_wall[q * crate::chunks::FLUID + t] as usize];
         }
     });
-    // T2T widths: the current gap of the edge
-    for c in 0..net.n_channels() {
-        if net.channel_kind[c] == CHANNEL_T2T {
-            let [a, b] = net.channel_vertices[c];
-            let (pa, ra) = net.vertex(a, x, y, r, plates);
-            let (pb, rb) = net.vertex(b, x, y, r, plates);
-            let gap = ((pb[0] - pa[0]).powi(2) + (pb[1] - pa[1]).powi(2)).sqrt() - ra - rb;
-            net.set_width(c, gap.max(0.0));
+    // T2T widths: the current gap of the edge, and its conductance (as `set_width`); one
+    // channel per slot, in fixed chunks
+    let nch = net.n_channels();
+    let mut width = std::mem::take(&mut net.channel_width);
+    let mut conductance_of = std::mem::take(&mut net.channel_conductance);
+    let netr = &*net;
+    crate::chunks::map(super::parallel(nch), crate::chunks::FLUID, (&mut width[..], &mut conductance_of[..]), |q, (w, g)| {
+        for (t, (w, g)) in w.iter_mut().zip(g.iter_mut()).enumerate() {
+            let c = q * crate::chunks::FLUID + t;
+            if netr.channel_kind[c] == CHANNEL_T2T {
+                let [a, b] = netr.channel_vertices[c];
+                let (pa, ra) = netr.vertex(a, x, y, r, plates);
+                let (pb, rb) = netr.vertex(b, x, y, r, plates);
+                let gap = ((pb[0] - pa[0]).powi(2) + (pb[1] - pa[1]).powi(2)).sqrt() - ra - rb;
+                *w = gap.max(0.0);
+                *g = conductance(*w, netr.thickness, netr.channel_length[c]);
+            }
         }
-    }
+    });
+    net.channel_width = width;
+    net.channel_conductance = conductance_of;
     GeometryCheck { collapsed }
 }
 

@@ -62,12 +62,21 @@ pub struct StepScratch {
     pn: Vec<f64>,
     /// Per channel: the conductance with the inertial correction (`FluidParams::channel_loss`).
     g_eff: Vec<f64>,
-    /// Per S2S channel in pair order: the opening (m) the DEM gives it
-    /// (`Coupling::update_apertures`).
-    pub openings: Vec<f64>,
+    /// Scratch of `Coupling::update_apertures`.
+    pub apertures: ApertureScratch,
+}
+
+/// Scratch of `Coupling::update_apertures` (not state; rebuilt when the network changes).
+#[derive(Clone, Debug, Default)]
+pub struct ApertureScratch {
+    /// Per S2S channel in pair order: the opening (m) the DEM gives it.
+    pub open: Vec<f64>,
     /// Per S2S channel in pair order: the index of its interaction at the last update
-    /// (u32::MAX: none), a guess that `update_apertures` checks before use.
-    pub opening_hints: Vec<u32>,
+    /// (u32::MAX: none), a guess checked before use.
+    pub hint: Vec<u32>,
+    /// `Network::s2s_slots` of the network of `key` (remeshes, channels, S2S channels).
+    pub(crate) slot: Vec<u32>,
+    pub(crate) key: Option<(u64, usize, usize)>,
 }
 
 /// Cell kinds of the local pass.

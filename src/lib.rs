@@ -16,6 +16,7 @@
 //!   trace of `run --profile` (with the worker spans of [`spans`]); [`cli`]: the command line.
 
 pub mod accuracy;
+pub mod awake;
 pub mod bench;
 pub mod builders;
 pub mod chunks;

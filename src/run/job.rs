@@ -254,7 +254,12 @@ impl Job {
 
     /// Advances until a stop rule fires or `step_limit` (total steps) is reached.
     /// `on_step` sees the job after every step (progress).
-    pub fn advance(&mut self, step_limit: Option<u64>, mut on_step: impl FnMut(&Job)) -> Result<Option<Stop>> {
+    /// The pool's other workers wait actively meanwhile (`crate::awake`).
+    pub fn advance(&mut self, step_limit: Option<u64>, on_step: impl FnMut(&Job)) -> Result<Option<Stop>> {
+        crate::awake::during(|| self.advance_steps(step_limit, on_step))
+    }
+
+    fn advance_steps(&mut self, step_limit: Option<u64>, mut on_step: impl FnMut(&Job)) -> Result<Option<Stop>> {
         let t0 = Instant::now();
         let out = self.scene.output.clone();
         let mut stop = None;

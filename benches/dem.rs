@@ -32,6 +32,20 @@ fn loaded_job(scene: &Scene, steps: u64) -> Job {
     j
 }
 
+/// `iters` steps of `job` in `pool`, timed, with the pool's other workers waiting actively
+/// as in a run (`Job::advance`, `mesofrac::awake`).
+fn timed_steps(pool: &rayon::ThreadPool, job: &mut Job, iters: u64) -> Duration {
+    pool.install(|| {
+        mesofrac::awake::during(|| {
+            let t0 = std::time::Instant::now();
+            for _ in 0..iters {
+                job.pipeline.step(&mut job.state);
+            }
+            t0.elapsed()
+        })
+    })
+}
+
 fn bench_step(c: &mut Criterion) {
     let scene = reference();
     let mut g = c.benchmark_group("dry_step_reference");
@@ -41,7 +55,7 @@ fn bench_step(c: &mut Criterion) {
         let mut job = pool.install(|| loaded_job(&scene, 200));
         let n = job.state.particles.len() as u64;
         g.throughput(Throughput::Elements(n));
-        g.bench_function(BenchmarkId::new("threads", threads), |b| b.iter(|| pool.install(|| job.pipeline.step(&mut job.state))));
+        g.bench_function(BenchmarkId::new("threads", threads), |b| b.iter_custom(|iters| timed_steps(&pool, &mut job, iters)));
     }
     g.finish();
 }
@@ -61,7 +75,7 @@ fn bench_wet_step(c: &mut Criterion) {
             let pool = pool(threads);
             let mut job = pool.install(|| loaded_job(&scene, 200));
             g.throughput(Throughput::Elements(job.state.particles.len() as u64));
-            g.bench_function(BenchmarkId::new(format!("{solver}_threads"), threads), |b| b.iter(|| pool.install(|| job.pipeline.step(&mut job.state))));
+            g.bench_function(BenchmarkId::new(format!("{solver}_threads"), threads), |b| b.iter_custom(|iters| timed_steps(&pool, &mut job, iters)));
         }
     }
     g.finish();
@@ -117,7 +131,7 @@ fn bench_scaling(c: &mut Criterion) {
         let mut job = one.install(|| loaded_job(&scene, 50));
         let n = job.state.particles.len() as u64;
         g.throughput(Throughput::Elements(n));
-        g.bench_function(BenchmarkId::new("particles", n), |b| b.iter(|| one.install(|| job.pipeline.step(&mut job.state))));
+        g.bench_function(BenchmarkId::new("particles", n), |b| b.iter_custom(|iters| timed_steps(&one, &mut job, iters)));
     }
     g.finish();
 }

@@ -3,7 +3,8 @@
 //! pressure solvers, on 1 and 2 threads. One iteration is one whole pipeline step; each
 //! benchmark reports the time one stage took in it (from the pipeline's own stage timers), so
 //! `fluid_flow` is the amortised cost of the flow (the exchange runs every `flow_interval`
-//! steps), and `dem` is collide + contacts + integrate + plates + monitor of the same steps.
+//! steps), and `dem` is collide + contacts + integrate + plates + monitor of the same steps. The steps run
+//! as in a run: the pool's other workers wait actively (`mesofrac::awake`).
 //!
 //! Run: `cargo bench --bench fluid` (`-- --quick` for a fast pass, or a filter such as
 //! `-- merged/cg`). Numbers go in the notes and docs/performance.md, never in asserts.
@@ -52,9 +53,12 @@ fn bench_wet_stages(c: &mut Criterion) {
                         b.iter_custom(|iters| {
                             pool.install(|| {
                                 let t0 = seconds(&j, stages);
-                                for _ in 0..iters {
-                                    j.pipeline.step(&mut j.state);
-                                }
+                                // the other workers wait actively, as in a run (`Job::advance`)
+                                mesofrac::awake::during(|| {
+                                    for _ in 0..iters {
+                                        j.pipeline.step(&mut j.state);
+                                    }
+                                });
                                 Duration::from_secs_f64(seconds(&j, stages) - t0)
                             })
                         })

@@ -10,8 +10,11 @@
 
 use rayon::prelude::*;
 
-/// Items per chunk of the DEM loops (particles, interactions).
-pub const DEM: usize = 2048;
+/// Items per chunk of the DEM loops (particles, interactions). 512 rather than 2048: on the
+/// reference specimen (17k particles, 9 chunks of 2048) two threads split the particle loop
+/// 5:4 and waited for the longer half; with 34 chunks the dry step on two threads went from
+/// 481 to 413 us (`cargo bench --bench dem -- dry_step_reference`), one thread unchanged.
+pub const DEM: usize = 512;
 
 /// Rows per chunk of the pore-fluid loops (cells, unknowns of the pressure system).
 pub const FLUID: usize = 4096;

@@ -229,17 +229,57 @@ pub struct Contacts<'a> {
 }
 
 /// Topology part of the remesh criterion (see the module header): a contact of the mesh
-/// separated by more than `distance` (m), or a new contact the mesh does not know. One merge
-/// of the mesh's sorted particle edges with the sorted interactions.
+/// separated by more than `distance` (m), or a new contact the mesh does not know. A merge of
+/// the mesh's sorted particle edges with the sorted interactions, cut into fixed chunks of
+/// edges (each with the interactions whose pair falls between its first edge and the next
+/// chunk's), in parallel on large networks: the answer is whether any chunk finds a change,
+/// the same as one merge over everything.
 #[inline(never)]
 pub fn topology_changed(net: &Network, c: &Contacts, x: &[f64], y: &[f64], r: &[f64], distance: f64) -> bool {
+    let key = |p: [u32; 2]| ((p[0] as u64) << 32) | p[1] as u64;
+    let (ne, ni) = (net.edge_pairs.len(), c.i.len());
+    if ne == 0 {
+        return merge_changed(net, c, x, y, r, distance, 0..0, 0..ni);
+    }
+    // the first interaction whose pair is not before edge e's (the interactions are sorted
+    // by pair): the first of its particle by bisection, then a few steps
+    let first_at = |e: usize| {
+        let want = net.edge_pairs[e];
+        let mut k = c.i.partition_point(|&a| a < want[0]);
+        while k < ni && key([c.i[k], c.j[k]]) < key(want) {
+            k += 1;
+        }
+        k
+    };
+    let found = crate::chunks::map(super::parallel(ne), crate::chunks::FLUID, 0..ne, |_, edges| {
+        let (e0, e1) = (edges.start, edges.end);
+        let k0 = if e0 == 0 { 0 } else { first_at(e0) };
+        let k1 = if e1 == ne { ni } else { first_at(e1) };
+        merge_changed(net, c, x, y, r, distance, e0..e1, k0..k1)
+    });
+    found.into_iter().any(|f| f)
+}
+
+/// [`topology_changed`] over the mesh edges `edges` and the interactions `inter`, which hold
+/// every interaction whose pair lies in the edges' range and no other.
+#[allow(clippy::too_many_arguments)]
+fn merge_changed(
+    net: &Network,
+    c: &Contacts,
+    x: &[f64],
+    y: &[f64],
+    r: &[f64],
+    distance: f64,
+    edges: std::ops::Range<usize>,
+    inter: std::ops::Range<usize>,
+) -> bool {
     let gap = |a: u32, b: u32| {
         let (a, b) = (a as usize, b as usize);
         ((x[b] - x[a]).powi(2) + (y[b] - y[a]).powi(2)).sqrt() - r[a] - r[b]
     };
     let key = |p: [u32; 2]| ((p[0] as u64) << 32) | p[1] as u64;
-    let (ne, ni) = (net.edge_pairs.len(), c.i.len());
-    let (mut e, mut k) = (0, 0);
+    let (ne, ni) = (edges.end, inter.end);
+    let (mut e, mut k) = (edges.start, inter.start);
     while e < ne || k < ni {
         let ke = if e < ne { key(net.edge_pairs[e]) } else { u64::MAX };
         let ki = if k < ni { key([c.i[k], c.j[k]]) } else { u64::MAX };
@@ -269,4 +309,93 @@ pub fn topology_changed(net: &Network, c: &Contacts, x: &[f64], y: &[f64], r: &[
         }
     }
     false
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// A mesh of `n` particles (all at the origin with radius 0: every gap is 0) with edges
+    /// (a, a+1..a+5), and interactions on about 70 % of them plus pairs (a, a+7) the mesh does
+    /// not know: no change anywhere, until `plant` puts one in.
+    fn quiet_case(rng: &mut rand_pcg::Pcg64, n: u32) -> (Network, Vec<u32>, Vec<u32>, Vec<u32>) {
+        let mut net = Network::default();
+        let (mut ci, mut cj, mut kind) = (Vec::new(), Vec::new(), Vec::new());
+        for a in 0..n {
+            for b in a + 1..(a + 8).min(n) {
+                let in_mesh = b <= a + 5;
+                if in_mesh {
+                    net.edge_pairs.push([a, b]);
+                    net.edge_barrier.push(rng.random_range(0..2));
+                    net.edge_gap0.push(0.0);
+                }
+                if (in_mesh && rng.random_bool(0.7)) || (b == a + 7 && rng.random_bool(0.3)) {
+                    ci.push(a);
+                    cj.push(b);
+                    // a pair the mesh does not know must be apart, or it is a new contact
+                    kind.push(if in_mesh { rng.random_range(0..2) } else { 0 });
+                }
+            }
+        }
+        (net, ci, cj, kind)
+    }
+
+    /// The chunked, parallel criterion against the known answer, with changes planted at chunk
+    /// boundaries and at random (none, one or two, of each of the four kinds), on 1 and 2
+    /// threads.
+    #[test]
+    fn chunked_topology_check_finds_exactly_the_planted_changes() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        let n = 6000;
+        let pools: Vec<_> = [1, 2].iter().map(|&t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap()).collect();
+        for case in 0..60 {
+            let (mut net, ci, cj, mut kind) = quiet_case(&mut rng, n);
+            let mut r = vec![0.0; n as usize];
+            let (x, y) = (vec![0.0; n as usize], vec![0.0; n as usize]);
+            let ne = net.edge_pairs.len();
+            assert!(ne > 3 * crate::chunks::FLUID && ne >= super::super::PAR_MIN, "several chunks, parallel");
+            let planted = case % 3;
+            for _ in 0..planted {
+                // near a chunk boundary half of the time
+                let e = if rng.random_bool(0.5) {
+                    (rng.random_range(1..ne / crate::chunks::FLUID) * crate::chunks::FLUID + rng.random_range(0..3)).min(ne - 1) - rng.random_range(0..2)
+                } else {
+                    rng.random_range(0..ne)
+                };
+                let pair = net.edge_pairs[e];
+                let k = (0..ci.len()).find(|&k| [ci[k], cj[k]] >= pair).unwrap_or(ci.len());
+                match rng.random_range(0..4) {
+                    // a mesh contact whose particles moved apart (a negative radius opens a gap)
+                    0 => {
+                        net.edge_barrier[e] = 1;
+                        if k < ci.len() && [ci[k], cj[k]] == pair {
+                            kind[k] = 0;
+                        }
+                        r[pair[0] as usize] = -1.0;
+                    }
+                    // a touching pair across a mesh edge that was open by more than the distance
+                    1 if k < ci.len() && [ci[k], cj[k]] == pair => {
+                        net.edge_barrier[e] = 0;
+                        net.edge_gap0[e] = 1.0;
+                        kind[k] = 1;
+                    }
+                    // a new contact the mesh does not know (the next (a, a+7) interaction)
+                    _ => match (k..ci.len()).find(|&q| cj[q] == ci[q] + 7) {
+                        Some(q) => kind[q] = 1,
+                        None => {
+                            net.edge_barrier[e] = 1;
+                            r[pair[1] as usize] = -1.0;
+                        }
+                    },
+                }
+            }
+            let c = Contacts { i: &ci, j: &cj, kind: &kind, apart: 0 };
+            let whole = merge_changed(&net, &c, &x, &y, &r, 0.5, 0..ne, 0..ci.len());
+            assert_eq!(whole, planted > 0, "case {case}: the single merge sees the planted changes");
+            for pool in &pools {
+                assert_eq!(pool.install(|| topology_changed(&net, &c, &x, &y, &r, 0.5)), whole, "case {case}, {} threads", pool.current_num_threads());
+            }
+        }
+    }
 }

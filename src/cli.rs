@@ -146,7 +146,8 @@ pub struct RunArgs {
     /// Output directory.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Worker threads (0 = all cores); results do not depend on it.
+    /// Worker threads (0 = all cores); results do not depend on it. While the run steps, the
+    /// threads wait actively for work, so it keeps that many cores busy.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
     /// Stop after this many steps in total (profiling).

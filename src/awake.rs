@@ -36,10 +36,20 @@ pub fn during<R>(f: impl FnOnce() -> R) -> R {
                 wait_actively(&done);
             }
         });
-        let r = f();
-        done.store(true, Ordering::Release);
-        r
+        // the waiting ends when `f` returns or unwinds (a panic then reaches the caller
+        // instead of leaving the scope waiting for the waiters)
+        let _release = Release(&done);
+        f()
     })
+}
+
+/// Sets its flag when dropped.
+struct Release<'a>(&'a AtomicBool);
+
+impl Drop for Release<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Release);
+    }
 }
 
 /// Runs pool work as it appears until `done`.
@@ -78,5 +88,15 @@ mod tests {
         }
         // outside any pool: plain call
         assert_eq!(during(|| 7), 7);
+    }
+
+    /// A panic inside reaches the caller (the waiting workers are released, nothing hangs).
+    #[test]
+    fn a_panic_inside_reaches_the_caller() {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let caught = pool.install(|| std::panic::catch_unwind(|| during(|| panic!("inside"))));
+        assert!(caught.is_err());
+        // the pool still works afterwards
+        assert_eq!(pool.install(|| during(|| (0..1000u64).into_par_iter().sum::<u64>())), 499_500);
     }
 }

@@ -354,7 +354,8 @@ mod tests {
             let mut r = vec![0.0; n as usize];
             let (x, y) = (vec![0.0; n as usize], vec![0.0; n as usize]);
             let ne = net.edge_pairs.len();
-            assert!(ne > 3 * crate::chunks::FLUID && ne >= super::super::PAR_MIN, "several chunks, parallel");
+            assert!(ne > 3 * crate::chunks::FLUID, "several chunks");
+            assert!(ne >= super::super::PAR_MIN, "the parallel path");
             let planted = case % 3;
             for _ in 0..planted {
                 // near a chunk boundary half of the time

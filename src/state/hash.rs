@@ -46,7 +46,10 @@ pub fn digest(bytes: &[u8]) -> blake3::Hash {
 const STAGE: usize = 1 << 16;
 
 /// An rkyv writer that feeds the archive to blake3 as it is produced. rkyv's serialiser only
-/// appends (padding included), so the hashed bytes are exactly the archive's.
+/// appends (padding included), so the hashed bytes are exactly the archive's. Pieces of
+/// `STAGE` bytes or more (the large arrays) go to blake3's rayon mode: the digest is the same
+/// (blake3 is a tree hash), and on two threads the reference run's hash steps took 13 % less
+/// (`hash_snapshot` 0.295 to 0.257 s; one thread unchanged).
 struct HashWriter {
     hasher: blake3::Hasher,
     stage: Vec<u8>,
@@ -78,7 +81,7 @@ impl<E> Writer<E> for HashWriter {
             self.stage.clear();
         }
         if bytes.len() >= STAGE {
-            self.hasher.update(bytes);
+            self.hasher.update_rayon(bytes);
         } else {
             self.stage.extend_from_slice(bytes);
         }

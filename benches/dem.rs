@@ -17,8 +17,9 @@ use std::hint::black_box;
 use std::path::Path;
 use std::time::Duration;
 
+/// A pool whose workers `awake::during` keeps awake, as `mesofrac run` builds it.
 fn pool(threads: usize) -> rayon::ThreadPool {
-    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap()
+    mesofrac::awake::pool(threads).unwrap()
 }
 
 fn reference() -> Scene {

@@ -38,7 +38,7 @@ fn bench_wet_stages(c: &mut Criterion) {
     for model in ["merged", "triangle"] {
         for solver in ["cg", "cholesky"] {
             for threads in [1usize, 2] {
-                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let pool = mesofrac::awake::pool(threads).unwrap();
                 let mut j = pool.install(|| job(model, solver, 200));
                 let parts: [(&str, &[Stage]); 5] = [
                     ("fluid_flow", &[Stage::FluidFlow]),

@@ -26,7 +26,7 @@ pub fn scene_hash(text: &str) -> [u8; 32] {
 
 /// Runs `f` on a rayon pool with `threads` workers (0 = all cores).
 pub fn with_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> Result<R> {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| Error::input(format!("--threads {threads}: {e}")))?;
+    let pool = crate::awake::pool(threads).map_err(|e| Error::input(format!("--threads {threads}: {e}")))?;
     Ok(pool.install(f))
 }
 

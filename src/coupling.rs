@@ -110,10 +110,10 @@ impl Coupling {
     /// depend on the hint.
     #[inline(never)]
     pub fn update_apertures(s: &mut State, w: &mut ApertureScratch) {
-        let key = (s.fluid.remeshes, s.fluid.network.n_channels(), s.fluid.network.s2s_by_pair.len());
-        if w.key != Some(key) || w.slot.len() != key.1 {
-            w.slot = s.fluid.network.s2s_slots();
-            w.key = Some(key);
+        let net = &s.fluid.network;
+        if w.slot.len() != net.n_channels() || w.by_pair != net.s2s_by_pair {
+            w.slot = net.s2s_slots();
+            w.by_pair.clone_from(&net.s2s_by_pair);
         }
         let (open, hint) = (&mut w.open, &mut w.hint);
         let (c, p) = (&s.interactions, &s.particles);

@@ -66,7 +66,8 @@ pub struct StepScratch {
     pub apertures: ApertureScratch,
 }
 
-/// Scratch of `Coupling::update_apertures` (not state; rebuilt when the network changes).
+/// Scratch of `Coupling::update_apertures` (not state; its inverse map is rebuilt whenever
+/// the network's S2S list differs from the one it was built for).
 #[derive(Clone, Debug, Default)]
 pub struct ApertureScratch {
     /// Per S2S channel in pair order: the opening (m) the DEM gives it.
@@ -74,9 +75,10 @@ pub struct ApertureScratch {
     /// Per S2S channel in pair order: the index of its interaction at the last update
     /// (u32::MAX: none), a guess checked before use.
     pub hint: Vec<u32>,
-    /// `Network::s2s_slots` of the network of `key` (remeshes, channels, S2S channels).
+    /// `Network::s2s_slots` of a network of `slot.len()` channels whose `s2s_by_pair` is
+    /// `by_pair` (compared in full at every update: the map is then exactly current).
     pub(crate) slot: Vec<u32>,
-    pub(crate) key: Option<(u64, usize, usize)>,
+    pub(crate) by_pair: Vec<u32>,
 }
 
 /// Cell kinds of the local pass.

@@ -45,9 +45,13 @@ pub fn digest(bytes: &[u8]) -> blake3::Hash {
 /// blake3's SIMD to hash many 1 KiB chunks per call.
 const STAGE: usize = 1 << 16;
 
+/// Pieces from this size on are hashed in blake3's rayon mode (below it blake3 advises the
+/// serial mode) [bytes].
+const RAYON_MIN: usize = 1 << 17;
+
 /// An rkyv writer that feeds the archive to blake3 as it is produced. rkyv's serialiser only
 /// appends (padding included), so the hashed bytes are exactly the archive's. Pieces of
-/// `STAGE` bytes or more (the large arrays) go to blake3's rayon mode: the digest is the same
+/// `RAYON_MIN` bytes or more (the large arrays) go to blake3's rayon mode: the digest is the same
 /// (blake3 is a tree hash), and on two threads the reference run's hash steps took 13 % less
 /// (`hash_snapshot` 0.295 to 0.257 s; one thread unchanged).
 struct HashWriter {
@@ -80,8 +84,10 @@ impl<E> Writer<E> for HashWriter {
             self.hasher.update(&self.stage);
             self.stage.clear();
         }
-        if bytes.len() >= STAGE {
+        if bytes.len() >= RAYON_MIN {
             self.hasher.update_rayon(bytes);
+        } else if bytes.len() >= STAGE {
+            self.hasher.update(bytes);
         } else {
             self.stage.extend_from_slice(bytes);
         }

@@ -122,7 +122,6 @@ impl Coupling {
         let m = by_pair.len();
         open.resize(m, 0.0);
         hint.resize(m, u32::MAX);
-        let before = |k: usize, pair: (u32, u32)| (c.i[k], c.j[k]) < pair;
         let is = |k: usize, pair: (u32, u32)| k < c.len() && (c.i[k], c.j[k]) == pair;
         chunks::map(crate::fluid::parallel(m), chunks::FLUID, (&mut open[..], &mut hint[..]), |q, (out, hints)| {
             let first = q * chunks::FLUID;
@@ -134,10 +133,7 @@ impl Coupling {
                 let found = if is(*h as usize, (i, j)) {
                     Some(*h as usize)
                 } else {
-                    let mut at = k.unwrap_or_else(|| c.i.partition_point(|&a| a < i));
-                    while at < c.len() && before(at, (i, j)) {
-                        at += 1;
-                    }
+                    let at = crate::csr::first_pair_not_before(&c.i, &c.j, k, [i, j]);
                     k = Some(at);
                     is(at, (i, j)).then_some(at)
                 };

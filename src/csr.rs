@@ -41,6 +41,17 @@ pub fn symmetric(n: usize, pairs: &[[u32; 2]]) -> (Vec<u32>, Vec<u32>, Vec<u32>)
     (start, col, src)
 }
 
+/// In pair columns `i`, `j` sorted by (i, j) (rows by i, as the interactions are): the first index at or after `from` whose pair is
+/// not before `pair` (`i.len()` if none). `from` must not be past that index (a merge cursor);
+/// `None` starts at the first entry of `pair`'s particle i, found by bisection.
+pub fn first_pair_not_before(i: &[u32], j: &[u32], from: Option<usize>, pair: [u32; 2]) -> usize {
+    let mut k = from.unwrap_or_else(|| i.partition_point(|&a| a < pair[0]));
+    while k < i.len() && [i[k], j[k]] < pair {
+        k += 1;
+    }
+    k
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -203,8 +203,9 @@ impl Network {
         slot
     }
     /// Every S2S channel c takes the opening `opening[slot[c]]` (m), when it changed, with the
-    /// width w0 + opening and its cubic-law conductance: in channel order, one channel per slot in fixed chunks (parallel on large networks);
-    /// `slot` is [`Network::s2s_slots`] and `opening` is in pair order.
+    /// width w0 + opening and its cubic-law conductance: in channel order, one channel per slot,
+    /// in fixed chunks (parallel on large networks). `slot` is [`Network::s2s_slots`];
+    /// `opening` is in pair order.
     pub fn set_s2s_openings(&mut self, slot: &[u32], opening: &[f64]) {
         let n = self.n_channels();
         let (w0, t, length) = (self.residual_aperture, self.thickness, &self.channel_length);

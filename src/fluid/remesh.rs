@@ -236,21 +236,12 @@ pub struct Contacts<'a> {
 /// the same as one merge over everything.
 #[inline(never)]
 pub fn topology_changed(net: &Network, c: &Contacts, x: &[f64], y: &[f64], r: &[f64], distance: f64) -> bool {
-    let key = |p: [u32; 2]| ((p[0] as u64) << 32) | p[1] as u64;
     let (ne, ni) = (net.edge_pairs.len(), c.i.len());
     if ne == 0 {
         return merge_changed(net, c, x, y, r, distance, 0..0, 0..ni);
     }
-    // the first interaction whose pair is not before edge e's (the interactions are sorted
-    // by pair): the first of its particle by bisection, then a few steps
-    let first_at = |e: usize| {
-        let want = net.edge_pairs[e];
-        let mut k = c.i.partition_point(|&a| a < want[0]);
-        while k < ni && key([c.i[k], c.j[k]]) < key(want) {
-            k += 1;
-        }
-        k
-    };
+    // the first interaction whose pair is not before edge e's
+    let first_at = |e: usize| crate::csr::first_pair_not_before(c.i, c.j, None, net.edge_pairs[e]);
     let found = crate::chunks::map(super::parallel(ne), crate::chunks::FLUID, 0..ne, |_, edges| {
         let (e0, e1) = (edges.start, edges.end);
         let k0 = if e0 == 0 { 0 } else { first_at(e0) };

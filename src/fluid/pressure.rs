@@ -56,23 +56,10 @@ impl LinearSolver {
     }
 }
 
-/// Sum of `f(i)` over 0..n in fixed chunks of `chunks::FLUID` rows (each summed serially in
-/// index order), the chunk sums added in chunk order: the same bits on any thread count.
-pub(crate) fn chunked_sum<const K: usize>(n: usize, f: impl Fn(usize) -> [f64; K] + Sync) -> [f64; K] {
-    chunks::sum(super::parallel(n), chunks::FLUID, 0..n, |_, rows| {
-        let mut s = [0.0; K];
-        for i in rows {
-            let v = f(i);
-            for q in 0..K {
-                s[q] += v[q];
-            }
-        }
-        s
-    })
-}
-
+/// sum_i a_i b_i over fixed chunks of `chunks::FLUID` rows (each summed serially in index
+/// order), the chunk sums added in chunk order: the same bits on any thread count.
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    chunked_sum(a.len(), |i| [a[i] * b[i]])[0]
+    chunks::sum(super::parallel(a.len()), chunks::FLUID, (a, b), |_, (x, y)| [serial_dot(x, y)])[0]
 }
 
 /// The structure of the exchange system of one network: unknown ids, each cell's channels and
@@ -537,7 +524,7 @@ impl SpdSolver {
     #[inline(never)]
     fn solve_cg(&mut self, a: SpdRows, b: &[f64], x: &mut [f64], tol: f64, max_iter: u32) -> SolveInfo {
         let n = a.diag.len();
-        let SpdRows { start, col, vals, diag, blocks } = a;
+        let SpdRows { vals, diag, blocks, .. } = a;
         let blocks = blocks.filter(|b| !b.is_empty());
         let w = &mut self.work;
         super::map_into(&mut w.dinv, n, |i| 1.0 / diag[i]);
@@ -548,26 +535,20 @@ impl SpdSolver {
             v.resize(n, 0.0);
         }
         let (dinv, fac, r, z, pdir, ap, yb) = (&w.dinv[..], &w.fac[..], &mut w.r[..], &mut w.z[..], &mut w.p[..], &mut w.ap[..], &mut w.block_y);
-        // (A v)_i = d_i v_i - sum_p vals_p v_col(p), in row order
-        let row = |v: &[f64], i: usize| -> f64 {
-            let (s0, e) = (start[i] as usize, start[i + 1] as usize);
-            let mut s = diag[i] * v[i];
-            for (&c, &q) in col[s0..e].iter().zip(&vals[s0..e]) {
-                s -= q * v[c as usize];
-            }
-            s
-        };
         let par = super::parallel(n);
+        const C: usize = chunks::FLUID;
+        // Every loop below runs over the fixed chunks of C rows on the chunk's own slices (so
+        // the sums stay in registers), each chunk's sums in row order, added in chunk order.
         // r = b - A x, z = r / d, p = z; sums r.z and r.r
         let xs: &[f64] = x;
-        let [mut rz, rr] = chunks2(par, r, z, |i, ri, zi| {
-            *ri = b[i] - row(xs, i);
-            *zi = *ri * dinv[i];
-            [*ri * *zi, *ri * *ri]
+        let [mut rz, rr] = chunks::sum(par, C, (&mut *r, &mut *z), |k, (rc, zc)| {
+            let r0 = k * C;
+            product_rows(&a, xs, r0, rc);
+            residual_rows(&b[r0..r0 + rc.len()], &dinv[r0..r0 + rc.len()], rc, zc)
         });
         if let Some(bk) = blocks {
             bk.apply(fac, r, z, yb);
-            rz = chunked_sum(n, |i| [r[i] * z[i]])[0];
+            rz = dot(r, z);
         }
         pdir.copy_from_slice(z);
         let bn = dot(b, b).sqrt();
@@ -577,32 +558,33 @@ impl SpdSolver {
         while rn > target && it < max_iter {
             // ap = A p; p.ap
             let ps: &[f64] = pdir;
-            let pap = chunks1(par, ap, |i, a| {
-                *a = row(ps, i);
-                ps[i] * *a
-            });
+            let pap = chunks::sum(par, C, &mut *ap, |k, apc| {
+                let r0 = k * C;
+                product_rows(&a, ps, r0, apc);
+                [serial_dot(&ps[r0..r0 + apc.len()], apc)]
+            })[0];
             if !(pap > 0.0) {
                 break;
             }
             let alpha = rz / pap;
             // x += alpha p; r -= alpha ap; z = r / d; sums r.z and r.r
             let (aps, ps): (&[f64], &[f64]) = (ap, pdir);
-            let [mut rz_new, rr] = chunks3(par, x, r, z, |i, xi, ri, zi| {
-                *xi += alpha * ps[i];
-                *ri -= alpha * aps[i];
-                *zi = *ri * dinv[i];
-                [*ri * *zi, *ri * *ri]
+            let [mut rz_new, rr] = chunks::sum(par, C, (&mut *x, &mut *r, &mut *z), |k, (xc, rc, zc)| {
+                let (r0, m) = (k * C, xc.len());
+                step_rows(alpha, &ps[r0..r0 + m], &aps[r0..r0 + m], &dinv[r0..r0 + m], xc, rc, zc)
             });
             if let Some(bk) = blocks {
                 bk.apply(fac, r, z, yb);
-                rz_new = chunked_sum(n, |i| [r[i] * z[i]])[0];
+                rz_new = dot(r, z);
             }
             let beta = rz_new / rz;
             rz = rz_new;
             let zs: &[f64] = z;
-            chunks1(par, pdir, |i, pi| {
-                *pi = zs[i] + beta * *pi;
-                0.0
+            chunks::map(par, C, &mut *pdir, |k, pc| {
+                let (r0, m) = (k * C, pc.len());
+                for (pi, &zi) in pc.iter_mut().zip(&zs[r0..r0 + m]) {
+                    *pi = zi + beta * *pi;
+                }
             });
             rn = rr.sqrt();
             it += 1;
@@ -611,46 +593,59 @@ impl SpdSolver {
     }
 }
 
-/// Applies `f(i, &mut a[i])` over fixed chunks of `chunks::FLUID` rows (in parallel when
-/// `par`) and returns the sum of its values: per chunk in row order, then over chunks in chunk
-/// order.
-fn chunks1(par: bool, a: &mut [f64], f: impl Fn(usize, &mut f64) -> f64 + Sync) -> f64 {
-    let part = |k: usize, ac: &mut [f64]| {
-        let mut s = 0.0;
-        for (q, v) in ac.iter_mut().enumerate() {
-            s += f(k * chunks::FLUID + q, v);
+/// `out[q] = (A v)_(r0 + q)` for the rows of one chunk: d_i v_i - sum_p vals_p v_col(p), the
+/// row's entries in pattern order.
+#[inline(always)]
+fn product_rows(a: &SpdRows, v: &[f64], r0: usize, out: &mut [f64]) {
+    let m = out.len();
+    let (start, diag, vr) = (&a.start[r0..r0 + m + 1], &a.diag[r0..r0 + m], &v[r0..r0 + m]);
+    for q in 0..m {
+        let (s0, e) = (start[q] as usize, start[q + 1] as usize);
+        let mut s = diag[q] * vr[q];
+        for (&c, &w) in a.col[s0..e].iter().zip(&a.vals[s0..e]) {
+            s -= w * v[c as usize];
         }
-        [s]
-    };
-    chunks::sum(par, chunks::FLUID, a, part)[0]
+        out[q] = s;
+    }
 }
 
-/// As `chunks1` over two arrays, with two sums.
-fn chunks2(par: bool, a: &mut [f64], b: &mut [f64], f: impl Fn(usize, &mut f64, &mut f64) -> [f64; 2] + Sync) -> [f64; 2] {
-    let part = |k: usize, (ac, bc): (&mut [f64], &mut [f64])| {
-        let mut s = [0.0; 2];
-        for (q, (u, v)) in ac.iter_mut().zip(bc.iter_mut()).enumerate() {
-            let t = f(k * chunks::FLUID + q, u, v);
-            s[0] += t[0];
-            s[1] += t[1];
-        }
-        s
-    };
-    chunks::sum(par, chunks::FLUID, (a, b), part)
+/// sum_i a_i b_i in index order.
+#[inline(always)]
+fn serial_dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut s = 0.0;
+    for (&x, &y) in a.iter().zip(b) {
+        s += x * y;
+    }
+    s
 }
 
-/// As `chunks1` over three arrays, with two sums.
-fn chunks3(par: bool, a: &mut [f64], b: &mut [f64], c: &mut [f64], f: impl Fn(usize, &mut f64, &mut f64, &mut f64) -> [f64; 2] + Sync) -> [f64; 2] {
-    let part = |k: usize, (ac, bc, cc): (&mut [f64], &mut [f64], &mut [f64])| {
-        let mut s = [0.0; 2];
-        for (q, (u, (v, w))) in ac.iter_mut().zip(bc.iter_mut().zip(cc.iter_mut())).enumerate() {
-            let t = f(k * chunks::FLUID + q, u, v, w);
-            s[0] += t[0];
-            s[1] += t[1];
-        }
-        s
-    };
-    chunks::sum(par, chunks::FLUID, (a, b, c), part)
+/// One chunk of the start: r holds A x on entry; r = b - A x, z = r / d (as r dinv); returns
+/// [sum r z, sum r r] in row order.
+#[inline(always)]
+fn residual_rows(b: &[f64], dinv: &[f64], r: &mut [f64], z: &mut [f64]) -> [f64; 2] {
+    let (mut rz, mut rr) = (0.0, 0.0);
+    for (((ri, zi), &bi), &di) in r.iter_mut().zip(z.iter_mut()).zip(b).zip(dinv) {
+        *ri = bi - *ri;
+        *zi = *ri * di;
+        rz += *ri * *zi;
+        rr += *ri * *ri;
+    }
+    [rz, rr]
+}
+
+/// One chunk of a CG step: x += alpha p, r -= alpha ap, z = r dinv; returns [sum r z, sum r r]
+/// in row order.
+#[inline(always)]
+fn step_rows(alpha: f64, p: &[f64], ap: &[f64], dinv: &[f64], x: &mut [f64], r: &mut [f64], z: &mut [f64]) -> [f64; 2] {
+    let (mut rz, mut rr) = (0.0, 0.0);
+    for q in 0..x.len().min(p.len()).min(ap.len()).min(dinv.len()).min(r.len()).min(z.len()) {
+        x[q] += alpha * p[q];
+        r[q] -= alpha * ap[q];
+        z[q] = r[q] * dinv[q];
+        rz += r[q] * z[q];
+        rr += r[q] * r[q];
+    }
+    [rz, rr]
 }
 
 /// Scratch vectors of the CG solve, kept between solves (no allocation per step).
@@ -721,12 +716,13 @@ mod tests {
     }
 
     #[test]
-    fn chunked_sums_do_not_depend_on_the_pool() {
+    fn chunked_dots_do_not_depend_on_the_pool() {
         let n = 3 * chunks::FLUID + 17 + crate::fluid::PAR_MIN;
         let v: Vec<f64> = (0..n).map(|i| ((i * 7919) % 1013) as f64 * 1e-3 - 0.3).collect();
+        let ones = vec![1.0; n];
         let run = |th: usize| {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(th).build().unwrap();
-            pool.install(|| chunked_sum(n, |i| [v[i], v[i] * v[i]]))
+            pool.install(|| [dot(&v, &ones), dot(&v, &v)])
         };
         let a = run(1);
         assert_eq!(a.map(f64::to_bits), run(3).map(f64::to_bits));

@@ -98,6 +98,9 @@ pub struct Blocks {
     entries: Vec<[u32; 3]>,
     /// Offset of each block's dense factor (n_b^2 values).
     fac_start: Vec<usize>,
+    /// Per unknown: its place in `members` (and so in the block solutions), u32::MAX outside
+    /// the blocks; empty when there is no block.
+    slot: Vec<u32>,
 }
 
 /// Largest block of the block-Jacobi preconditioner.
@@ -181,6 +184,10 @@ impl Blocks {
                 b.fac_start.push(last + run.len() * run.len());
             }
         }
+        b.slot = vec![u32::MAX; n];
+        for (q, &i) in b.members.iter().enumerate() {
+            b.slot[i as usize] = q as u32;
+        }
         b
     }
 
@@ -208,30 +215,19 @@ impl Blocks {
             for &[li, lj, e] in &self.entries[self.entry_start[k] as usize..self.entry_start[k + 1] as usize] {
                 f[li as usize * nb + lj as usize] -= vals[e as usize];
             }
-            // in place: lower triangle L with A = L L^T (row-major, column by column)
-            for j in 0..nb {
-                let mut d = f[j * nb + j];
-                for q in 0..j {
-                    d -= f[j * nb + q] * f[j * nb + q];
+            let pd = match nb {
+                2 => cholesky_n::<2>(f),
+                3 => cholesky_n::<3>(f),
+                4 => cholesky_n::<4>(f),
+                _ => cholesky(nb, f),
+            };
+            if !pd {
+                // not positive definite (cannot happen for an SPD A): fall back to the diagonal
+                for q in 0..nb * nb {
+                    f[q] = 0.0;
                 }
-                if !(d > 0.0) {
-                    // not positive definite (cannot happen for an SPD A): fall back to the diagonal
-                    for q in 0..nb * nb {
-                        f[q] = 0.0;
-                    }
-                    for q in 0..nb {
-                        f[q * nb + q] = diag[ids[q] as usize].sqrt();
-                    }
-                    return;
-                }
-                let ljj = d.sqrt();
-                f[j * nb + j] = ljj;
-                for i in j + 1..nb {
-                    let mut s = f[i * nb + j];
-                    for q in 0..j {
-                        s -= f[i * nb + q] * f[j * nb + q];
-                    }
-                    f[i * nb + j] = s / ljj;
+                for q in 0..nb {
+                    f[q * nb + q] = diag[ids[q] as usize].sqrt();
                 }
             }
         };
@@ -245,31 +241,23 @@ impl Blocks {
         chunks::map_pieces(super::parallel(self.members.len()), parts, one);
     }
 
-    /// z_B = A_BB^-1 r_B for every block (z outside the blocks untouched). `y` is scratch: the
-    /// blocks' solutions side by side in block order (`start`), solved in place in fixed groups
-    /// of `BLOCK_GROUP` blocks (in parallel on large systems; each block's arithmetic is the
-    /// same in any grouping), then written to their unknowns.
-    fn apply(&self, fac: &[f64], r: &[f64], z: &mut [f64], y: &mut Vec<f64>) {
+    /// y = A_BB^-1 r_B for every block B, the blocks' solutions side by side in block order
+    /// (`start`; `slot` maps an unknown to its place), solved in fixed groups of `BLOCK_GROUP`
+    /// blocks (in parallel on large systems; each block's arithmetic is the same in any
+    /// grouping). The common small blocks run through copies of the same loops with a constant
+    /// size (`block_solve_n`), which do the same operations in the same order.
+    fn solve_blocks(&self, fac: &[f64], r: &[f64], y: &mut Vec<f64>) {
         let solve = |k: usize, y: &mut [f64]| {
             let ids = &self.members[self.start[k] as usize..self.start[k + 1] as usize];
-            let nb = ids.len();
             let f = &fac[self.fac_start[k]..self.fac_start[k + 1]];
             for (yq, &i) in y.iter_mut().zip(ids) {
                 *yq = r[i as usize];
             }
-            for i in 0..nb {
-                let mut s = y[i];
-                for q in 0..i {
-                    s -= f[i * nb + q] * y[q];
-                }
-                y[i] = s / f[i * nb + i];
-            }
-            for i in (0..nb).rev() {
-                let mut s = y[i];
-                for q in i + 1..nb {
-                    s -= f[q * nb + i] * y[q];
-                }
-                y[i] = s / f[i * nb + i];
+            match ids.len() {
+                2 => block_solve_n::<2>(f, y),
+                3 => block_solve_n::<3>(f, y),
+                4 => block_solve_n::<4>(f, y),
+                nb => block_solve(nb, f, y),
             }
         };
         y.resize(self.members.len(), 0.0);
@@ -288,10 +276,87 @@ impl Blocks {
                 solve(k, &mut ys[a..e]);
             }
         });
-        for (&i, &v) in self.members.iter().zip(y.iter()) {
-            z[i as usize] = v;
+    }
+
+    /// The block preconditioner on z (which holds the Jacobi values r / d): z_B = A_BB^-1 r_B
+    /// for every block, the other unknowns untouched; returns r.z, summed over the fixed chunks
+    /// of `chunks::FLUID` rows in row order and chunk order (as `dot`). The block solutions are
+    /// written to their unknowns in the same chunked pass that sums r.z.
+    fn apply(&self, fac: &[f64], r: &[f64], z: &mut [f64], y: &mut Vec<f64>) -> f64 {
+        self.solve_blocks(fac, r, y);
+        let (y, slot) = (&y[..], &self.slot[..]);
+        chunks::sum(super::parallel(z.len()), chunks::FLUID, z, |k, zc| {
+            let r0 = k * chunks::FLUID;
+            let m = zc.len();
+            let mut rz = 0.0;
+            let last = y.len() - 1;
+            for ((zi, &ri), &q) in zc.iter_mut().zip(&r[r0..r0 + m]).zip(&slot[r0..r0 + m]) {
+                // a select, not a branch: members and other unknowns interleave
+                let yq = y[(q as usize).min(last)];
+                *zi = if q != u32::MAX { yq } else { *zi };
+                rz += ri * *zi;
+            }
+            [rz]
+        })[0]
+    }
+}
+
+/// In place: the lower triangle L with A = L L^T of a dense nb x nb block (row-major, column
+/// by column); false (f partly overwritten) when A is not positive definite.
+#[inline(always)]
+fn cholesky(nb: usize, f: &mut [f64]) -> bool {
+    for j in 0..nb {
+        let mut d = f[j * nb + j];
+        for q in 0..j {
+            d -= f[j * nb + q] * f[j * nb + q];
+        }
+        if !(d > 0.0) {
+            return false;
+        }
+        let ljj = d.sqrt();
+        f[j * nb + j] = ljj;
+        for i in j + 1..nb {
+            let mut s = f[i * nb + j];
+            for q in 0..j {
+                s -= f[i * nb + q] * f[j * nb + q];
+            }
+            f[i * nb + j] = s / ljj;
         }
     }
+    true
+}
+
+/// `cholesky` for a block of N unknowns (the loops unrolled; the same operations).
+#[inline(always)]
+fn cholesky_n<const N: usize>(f: &mut [f64]) -> bool {
+    cholesky(N, &mut f[..N * N])
+}
+
+/// Forward and back substitution with a dense lower factor L (row-major, nb x nb, A = L L^T):
+/// y = A^-1 y in place.
+#[inline(always)]
+fn block_solve(nb: usize, f: &[f64], y: &mut [f64]) {
+    for i in 0..nb {
+        let mut s = y[i];
+        for q in 0..i {
+            s -= f[i * nb + q] * y[q];
+        }
+        y[i] = s / f[i * nb + i];
+    }
+    for i in (0..nb).rev() {
+        let mut s = y[i];
+        for q in i + 1..nb {
+            s -= f[q * nb + i] * y[q];
+        }
+        y[i] = s / f[i * nb + i];
+    }
+}
+
+/// `block_solve` for a block of N unknowns (the loops unrolled; the same operations).
+#[inline(always)]
+fn block_solve_n<const N: usize>(f: &[f64], y: &mut [f64]) {
+    let (f, y): (&[f64], &mut [f64; N]) = (&f[..N * N], (&mut y[..N]).try_into().unwrap());
+    block_solve(N, f, y);
 }
 
 /// Blocks per parallel piece of the block preconditioner's solve.
@@ -547,8 +612,7 @@ impl SpdSolver {
             residual_rows(&b[r0..r0 + rc.len()], &dinv[r0..r0 + rc.len()], rc, zc)
         });
         if let Some(bk) = blocks {
-            bk.apply(fac, r, z, yb);
-            rz = dot(r, z);
+            rz = bk.apply(fac, r, z, yb);
         }
         pdir.copy_from_slice(z);
         let bn = dot(b, b).sqrt();
@@ -574,8 +638,7 @@ impl SpdSolver {
                 step_rows(alpha, &ps[r0..r0 + m], &aps[r0..r0 + m], &dinv[r0..r0 + m], xc, rc, zc)
             });
             if let Some(bk) = blocks {
-                bk.apply(fac, r, z, yb);
-                rz_new = dot(r, z);
+                rz_new = bk.apply(fac, r, z, yb);
             }
             let beta = rz_new / rz;
             rz = rz_new;
@@ -713,6 +776,81 @@ mod tests {
         // warm start from the solution: converged at once
         let i4 = s.solve(n, &off, &diag, &offv, &b, &mut x3, LinearSolver::Cg { tol: 1e-10, max_iter: 10000 });
         assert!(i4.iterations <= 1);
+    }
+
+    /// Blocks over a row pattern from explicit groups of unknowns (as `Blocks::build` lays
+    /// them out).
+    fn blocks_of(n: usize, start: &[u32], col: &[u32], groups: &[&[u32]]) -> Blocks {
+        let mut b = Blocks { start: vec![0], entry_start: vec![0], fac_start: vec![0], ..Default::default() };
+        for g in groups {
+            b.members.extend_from_slice(g);
+            for (li, &i) in g.iter().enumerate() {
+                for e in start[i as usize]..start[i as usize + 1] {
+                    if let Some(lj) = g.iter().position(|&j| j == col[e as usize]) {
+                        b.entries.push([li as u32, lj as u32, e]);
+                    }
+                }
+            }
+            b.start.push(b.members.len() as u32);
+            b.entry_start.push(b.entries.len() as u32);
+            b.fac_start.push(b.fac_start.last().unwrap() + g.len() * g.len());
+        }
+        b.slot = vec![u32::MAX; n];
+        for (q, &i) in b.members.iter().enumerate() {
+            b.slot[i as usize] = q as u32;
+        }
+        b
+    }
+
+    #[test]
+    fn block_preconditioner_solves_each_block_and_sums_r_z() {
+        let n = 40;
+        let (off, mut diag, offv) = laplace(n);
+        // a strongly coupled pattern with uneven entries, still SPD (diagonally dominant)
+        let (start, col, src) = crate::csr::symmetric(n, &off);
+        let vals: Vec<f64> = src.iter().map(|&k| offv[k as usize] * (1.0 + 0.37 * ((k * 13 % 7) as f64))).collect();
+        for i in 0..n {
+            diag[i] = 1e-3 + (start[i]..start[i + 1]).map(|e| vals[e as usize]).sum::<f64>() * (1.0 + 0.01 * i as f64);
+        }
+        // blocks of 2, 3, 4 (the unrolled sizes), 5 and 7 (the general loops); 17.. alone
+        let groups: [&[u32]; 5] = [&[0, 1], &[2, 3, 4], &[5, 6, 7, 8], &[9, 10, 11, 12, 13], &[20, 21, 22, 23, 24, 25, 26]];
+        let bk = blocks_of(n, &start, &col, &groups);
+        let mut fac = Vec::new();
+        bk.factor(&diag, &vals, &mut fac);
+        let r: Vec<f64> = (0..n).map(|i| ((i * 7919) % 13) as f64 - 6.0).collect();
+        let jacobi: Vec<f64> = (0..n).map(|i| r[i] / diag[i]).collect();
+        let mut z = jacobi.clone();
+        let mut y = Vec::new();
+        let rz = bk.apply(&fac, &r, &mut z, &mut y);
+        assert_eq!(rz.to_bits(), dot(&r, &z).to_bits());
+        for g in groups {
+            for &i in g {
+                // (A_BB z_B)_i = r_i
+                let mut s = diag[i as usize] * z[i as usize];
+                for e in start[i as usize]..start[i as usize + 1] {
+                    if g.contains(&col[e as usize]) {
+                        s -= vals[e as usize] * z[col[e as usize] as usize];
+                    }
+                }
+                assert!((s - r[i as usize]).abs() < 1e-12 * r[i as usize].abs().max(1.0), "row {i}: {s} vs {}", r[i as usize]);
+            }
+        }
+        for i in (14..20).chain(27..n) {
+            assert_eq!(z[i].to_bits(), jacobi[i].to_bits(), "unknown {i} outside the blocks changed");
+        }
+        // the unrolled sizes do what the general loops do, bit for bit
+        for (k, g) in groups.iter().enumerate().take(3) {
+            let f = &fac[bk.fac_start[k]..bk.fac_start[k + 1]];
+            let mut a: Vec<f64> = g.iter().map(|&i| r[i as usize]).collect();
+            let mut b = a.clone();
+            block_solve(g.len(), f, &mut a);
+            match g.len() {
+                2 => block_solve_n::<2>(f, &mut b),
+                3 => block_solve_n::<3>(f, &mut b),
+                _ => block_solve_n::<4>(f, &mut b),
+            }
+            assert_eq!(a.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), b.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+        }
     }
 
     #[test]

@@ -269,3 +269,45 @@ fn chain_wave_speed() {
     let rel = (measured - c).abs() / c;
     assert!(rel < 0.01, "wave speed {measured:e} vs {c:e} (rel {rel:.4})");
 }
+
+/// Ahead of a wave front the explicit scheme carries a precursor that falls by orders of
+/// magnitude per particle; velocities below `dem::TINY_VELOCITY` are set to zero
+/// (`dem::flush_tiny`), so no velocity ever enters the subnormal range (where x86 arithmetic is
+/// many times slower), while the front itself travels as before.
+#[test]
+fn precursor_of_a_wave_stops_at_the_velocity_floor() {
+    let n = 240;
+    let scene = mortar_scene(0.0);
+    let mut s = free_state(&scene, &chain(n, R));
+    let (kn, m) = (s.interactions.kn[0], s.particles.mass[0]);
+    s.counters.dt = 2.0 * std::f64::consts::PI * (m / kn).sqrt() / 50.0;
+    // a transverse push: the bonds' shear springs take increments from relative velocities,
+    // so the precursor is not cut off by the coordinates' last place (as a pure compression
+    // pulse is)
+    s.particles.fixity[0] = fix::ALL;
+    s.particles.vy[0] = 1e-3;
+    let mut pipe = free_pipeline(&scene);
+    let floor = mesofrac::dem::TINY_VELOCITY;
+    let mut floored = 0;
+    for step in 0..200 {
+        pipe.step(&mut s);
+        let p = &s.particles;
+        for (k, v) in p.vx.iter().zip(&p.vy).zip(&p.omega).enumerate().flat_map(|(k, ((a, b), c))| [(k, *a), (k, *b), (k, *c)]) {
+            assert!(v == 0.0 || v.abs() >= floor, "step {step}: particle {k} has a velocity component {v:e}, below the floor {floor:e}");
+        }
+        floored = floored.max(p.vy.iter().rposition(|&v| v != 0.0).unwrap_or(0));
+    }
+    // the disturbance reached some tens of particles, not all 200 a scheme without the floor
+    // would reach in 200 steps (one contact per step), and the far end is at rest
+    assert!((10..150).contains(&floored), "farthest moving particle {floored}");
+    let p = &s.particles;
+    assert_eq!([p.vx[n - 1], p.vy[n - 1], p.omega[n - 1]], [0.0; 3]);
+    // and the floor itself: below it zero, at or above it unchanged, NaN passes
+    use mesofrac::dem::flush_tiny;
+    assert_eq!(flush_tiny(0.99 * floor), 0.0);
+    assert_eq!(flush_tiny(-0.99 * floor), 0.0);
+    assert_eq!(flush_tiny(f64::from_bits(1)), 0.0);
+    assert_eq!(flush_tiny(floor), floor);
+    assert_eq!(flush_tiny(-2e-3), -2e-3);
+    assert!(flush_tiny(f64::NAN).is_nan());
+}

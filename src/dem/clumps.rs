@@ -96,9 +96,9 @@ pub fn step(c: &mut Clumps, p: &mut Particles, bodies: &mut [Body], f: &Particle
                     t += f.torque[q] + rx * f.fy[q] - ry * f.fx[q];
                 }
                 let (inv_m, inv_i) = (1.0 / mass[k], 1.0 / inertia[k]);
-                *vx += dt * damped(fx, *vx, inv_m, dt, alpha) * inv_m;
-                *vy += dt * damped(fy, *vy, inv_m, dt, alpha) * inv_m;
-                *w += dt * damped(t, *w, inv_i, dt, alpha) * inv_i;
+                *vx = super::flush_tiny(*vx + dt * damped(fx, *vx, inv_m, dt, alpha) * inv_m);
+                *vy = super::flush_tiny(*vy + dt * damped(fy, *vy, inv_m, dt, alpha) * inv_m);
+                *w = super::flush_tiny(*w + dt * damped(t, *w, inv_i, dt, alpha) * inv_i);
                 *x += dt * *vx;
                 *y += dt * *vy;
                 *th += dt * *w;

@@ -4,7 +4,8 @@
 //! F_w - alpha_d |F_w| sign(v_w) (Cundall), with v_w = v(t - dt/2) + dt/2 F_w / m the mid-step
 //! estimate. (An earlier wording of the model, `- alpha_d sign(F_w v_w) |F_w|`, amplifies
 //! negative forces; docs/model.md section 2 and YADE have the form used here.) Then v(t + dt/2) = v(t - dt/2) + dt F/m
-//! and x(t + dt) = x(t) + dt v(t + dt/2). Prescribed components (`fixity`) keep their velocity.
+//! and x(t + dt) = x(t) + dt v(t + dt/2), and free velocity components below `TINY_VELOCITY`
+//! are set to zero (`super::flush_tiny`). Prescribed components (`fixity`) keep their velocity.
 //! The pass first gathers each particle's force (`super::gather`), fused here to save a pass
 //! over memory. Clump members are skipped (`super::clumps` moves them, after this pass).
 //!
@@ -13,7 +14,7 @@
 
 use super::bodies::Body;
 use super::gather::{ForceInputs, ParticleForces, PlateForces, particle_force};
-use super::sign;
+use super::{flush_tiny, sign};
 use crate::chunks;
 use crate::state::particles::fix;
 use crate::state::{NO_CLUMP, Particles};
@@ -37,7 +38,8 @@ pub struct PassTotals {
 }
 
 /// One pass over the particles: gathers each particle's force (kept in `f` for clumps and
-/// outputs), then damps and advances the free ones (state and kinematics pack alike).
+/// outputs), then damps and advances the free ones (state and kinematics pack alike); free
+/// velocity components below `TINY_VELOCITY` become zero (`super::flush_tiny`).
 pub fn integrate(p: &mut Particles, bodies: &mut [Body], inp: &ForceInputs<'_>, f: &mut ParticleForces, dt: f64, alpha: f64) -> PassTotals {
     f.resize(p.len());
     let (mass, inertia, fixity, clump, phase, radius) = (&p.mass, &p.inertia, &p.fixity, &p.clump, &p.phase, &p.radius);
@@ -77,13 +79,13 @@ pub fn integrate(p: &mut Particles, bodies: &mut [Body], inp: &ForceInputs<'_>, 
             let b = &mut bd[l];
             let (inv_m, inv_i) = (b.inv_m, b.inv_i);
             if fixed & fix::X == 0 {
-                vx[l] += dt * damped(force[0], vx[l], inv_m, dt, alpha) * inv_m;
+                vx[l] = flush_tiny(vx[l] + dt * damped(force[0], vx[l], inv_m, dt, alpha) * inv_m);
             }
             if fixed & fix::Y == 0 {
-                vy[l] += dt * damped(force[1], vy[l], inv_m, dt, alpha) * inv_m;
+                vy[l] = flush_tiny(vy[l] + dt * damped(force[1], vy[l], inv_m, dt, alpha) * inv_m);
             }
             if fixed & fix::ROT == 0 {
-                w[l] += dt * damped(force[2], w[l], inv_i, dt, alpha) * inv_i;
+                w[l] = flush_tiny(w[l] + dt * damped(force[2], w[l], inv_i, dt, alpha) * inv_i);
             }
             x[l] += dt * vx[l];
             y[l] += dt * vy[l];

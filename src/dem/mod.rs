@@ -18,6 +18,24 @@ pub mod loading;
 pub mod monitor;
 pub mod timestep;
 
+/// Free velocity components (m/s, rad/s) smaller than this in magnitude are set to zero after
+/// each update (`flush_tiny`).
+pub const TINY_VELOCITY: f64 = 1e-100;
+
+/// `v`, or 0 when |v| < `TINY_VELOCITY`. Ahead of a stress wave the explicit scheme carries a
+/// precursor that decays by orders of magnitude from one particle layer to the next; without
+/// this floor it runs down through the subnormal range (below 2.2e-308), where x86 arithmetic
+/// is many times slower: on the reference specimen at steps 100-200, while the loading wave
+/// crosses it, the contact kernel took 624 us a step instead of 352 and the integrate pass 993
+/// instead of 415 (`mesofrac run --profile`, per-chunk spans). A velocity this small moves
+/// nothing (dt v is far below the last place of any coordinate) and the forces it would make
+/// are 90 orders below the loading's; the floor ends the precursor where it has no effect. A
+/// select, not a branch; NaN passes through (and is caught by the state checks).
+#[inline(always)]
+pub fn flush_tiny(v: f64) -> f64 {
+    if v.abs() < TINY_VELOCITY { 0.0 } else { v }
+}
+
 /// Sign that is 0 for +-0 (YADE's Mathr::Sign), so damping never depends on the sign of zero.
 #[inline(always)]
 pub fn sign(x: f64) -> f64 {

@@ -23,6 +23,16 @@ pub fn starts(rows: usize, rows_of_items: impl Iterator<Item = usize>) -> Vec<u3
     s
 }
 
+/// The inverse of a list of distinct indices below n: `slot[list[k]] = k`, u32::MAX for an
+/// index not in the list.
+pub fn positions(list: &[u32], n: usize) -> Vec<u32> {
+    let mut slot = vec![u32::MAX; n];
+    for (k, &i) in list.iter().enumerate() {
+        slot[i as usize] = k as u32;
+    }
+    slot
+}
+
 /// The symmetric pattern of `pairs` over n nodes: (row starts (n + 1), column, index of the
 /// pair that put the entry there). Row i lists, in pair order, j for every pair {i, j}.
 pub fn symmetric(n: usize, pairs: &[[u32; 2]]) -> (Vec<u32>, Vec<u32>, Vec<u32>) {

@@ -273,7 +273,7 @@ fn chain_wave_speed() {
 /// Ahead of a wave front the explicit scheme carries a precursor that falls by orders of
 /// magnitude per particle; velocities below `dem::TINY_VELOCITY` are set to zero
 /// (`dem::flush_tiny`), so no velocity ever enters the subnormal range (where x86 arithmetic is
-/// many times slower), while the front itself travels as before.
+/// many times slower), while the disturbance still spreads.
 #[test]
 fn precursor_of_a_wave_stops_at_the_velocity_floor() {
     let n = 240;

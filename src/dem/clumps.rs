@@ -70,10 +70,7 @@ pub fn step(c: &mut Clumps, p: &mut Particles, bodies: &mut [Body], f: &Particle
         return 0.0;
     }
     if s.slot.len() != p.len() {
-        s.slot = vec![u32::MAX; p.len()];
-        for (m, &q) in c.members.iter().enumerate() {
-            s.slot[q as usize] = m as u32;
-        }
+        s.slot = crate::csr::positions(&c.members, p.len());
     }
     let (members, start, mdx, mdy) = (&c.members, &c.member_start, &c.member_dx, &c.member_dy);
     let (mass, inertia) = (&c.mass, &c.inertia);

@@ -27,10 +27,12 @@ pub const TINY_VELOCITY: f64 = 1e-100;
 /// this floor it runs down through the subnormal range (below 2.2e-308), where x86 arithmetic
 /// is many times slower: on the reference specimen at steps 100-200, while the loading wave
 /// crosses it, the contact kernel took 624 us a step instead of 352 and the integrate pass 993
-/// instead of 415 (`mesofrac run --profile`, per-chunk spans). A velocity this small moves
-/// nothing (dt v is far below the last place of any coordinate) and the forces it would make
-/// are 90 orders below the loading's; the floor ends the precursor where it has no effect. A
-/// select, not a branch; NaN passes through (and is caught by the state checks).
+/// instead of 415 (`mesofrac run --profile`, per-chunk spans). A velocity this small does not
+/// move a coordinate of normal size (dt v is far below its last place; an angle that starts at
+/// 0 does change, by 1e-100 rad), and the forces it would make are 90 orders below the
+/// loading's. The floor applies to free particles and clump bodies (clump members' velocities
+/// follow from their clump's). A select, not a branch; NaN passes through (and is caught by
+/// the state checks).
 #[inline(always)]
 pub fn flush_tiny(v: f64) -> f64 {
     if v.abs() < TINY_VELOCITY { 0.0 } else { v }

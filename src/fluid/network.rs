@@ -196,11 +196,7 @@ impl Network {
     /// Per channel c, the slot of [`Network::s2s_by_pair`] that lists it (`u32::MAX` for T2T
     /// channels): the inverse of that list.
     pub fn s2s_slots(&self) -> Vec<u32> {
-        let mut slot = vec![u32::MAX; self.n_channels()];
-        for (k, &c) in self.s2s_by_pair.iter().enumerate() {
-            slot[c as usize] = k as u32;
-        }
-        slot
+        crate::csr::positions(&self.s2s_by_pair, self.n_channels())
     }
     /// Every S2S channel c takes the opening `opening[slot[c]]` (m), when it changed, with the
     /// width w0 + opening and its cubic-law conductance: in channel order, one channel per slot,

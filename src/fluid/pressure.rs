@@ -14,9 +14,9 @@
 //!
 //! Determinism: the pattern is listed in a canonical order (diagonal, then channels in channel
 //! order); assembly is per row (each row sums its channels in channel order) and per entry;
-//! CG runs in a fixed order with row-parallel products (serial below `PAR_MIN` unknowns, same
-//! values) and reductions over fixed chunks of `chunks::FLUID` rows (`crate::chunks`) added in
-//! chunk order; its start
+//! CG runs in a fixed order: its products, vector updates and sums run over fixed chunks of
+//! `chunks::FLUID` rows (`crate::chunks`; serial below `PAR_MIN` unknowns, same values), each
+//! chunk's sums in row order, the chunks' in chunk order; its start
 //! vector (the previous increment) is part of the fluid state. Nothing here uses code chosen
 //! by CPU features, and no sum depends on the thread count.
 
@@ -32,7 +32,8 @@ use faer::{Conj, MatMut, Par, Side};
 pub enum LinearSolver {
     /// faer sparse Cholesky; the symbolic factorisation is reused while the pattern is unchanged.
     Cholesky,
-    /// Jacobi-preconditioned conjugate gradients: stop when ||r|| <= tol ||b||.
+    /// Block-Jacobi-preconditioned conjugate gradients (`Blocks`; plain Jacobi without blocks):
+    /// stop when ||r|| <= tol ||b||.
     Cg { tol: f64, max_iter: u32 },
 }
 
@@ -129,9 +130,8 @@ impl Blocks {
                 }
             }
         }
-        let mut b = Blocks::default();
         if !any {
-            return b;
+            return Blocks::default();
         }
         // group by root (roots are the smallest members), in unknown order
         let root: Vec<u32> = (0..n as u32).map(|i| find(&mut parent, i)).collect();
@@ -150,44 +150,41 @@ impl Blocks {
             grouped[fill[r] as usize] = i as u32;
             fill[r] += 1;
         }
+        let runs = (0..n)
+            .map(|r| &grouped[at[r] as usize..at[r + 1] as usize])
+            .filter(|g| g.len() >= 2)
+            .flat_map(|g| g.chunks(MAX_BLOCK))
+            .filter(|run| run.len() >= 2);
+        Blocks::from_runs(n, m_start, m_col, runs)
+    }
+
+    /// The blocks of the given runs of unknowns (each ascending, at least 2, the runs disjoint),
+    /// in the order given, with their entries in the row pattern `m_start` / `m_col` of n rows.
+    fn from_runs<'a>(n: usize, m_start: &[u32], m_col: &[u32], runs: impl Iterator<Item = &'a [u32]>) -> Blocks {
+        let mut b = Blocks { start: vec![0], entry_start: vec![0], fac_start: vec![0], ..Default::default() };
         let mut local = vec![u32::MAX; n];
-        b.start.push(0);
-        b.entry_start.push(0);
-        b.fac_start.push(0);
-        for r in 0..n {
-            let group = &grouped[at[r] as usize..at[r + 1] as usize];
-            if group.len() < 2 {
-                continue;
+        for run in runs {
+            for (q, &i) in run.iter().enumerate() {
+                local[i as usize] = q as u32;
+                b.members.push(i);
             }
-            for run in group.chunks(MAX_BLOCK) {
-                if run.len() < 2 {
-                    continue;
-                }
-                for (q, &i) in run.iter().enumerate() {
-                    local[i as usize] = q as u32;
-                    b.members.push(i);
-                }
-                for (q, &i) in run.iter().enumerate() {
-                    for e in m_start[i as usize]..m_start[i as usize + 1] {
-                        let j = m_col[e as usize] as usize;
-                        if local[j] != u32::MAX && run.contains(&(j as u32)) {
-                            b.entries.push([q as u32, local[j], e]);
-                        }
+            for (q, &i) in run.iter().enumerate() {
+                for e in m_start[i as usize]..m_start[i as usize + 1] {
+                    let j = m_col[e as usize] as usize;
+                    if local[j] != u32::MAX && run.contains(&(j as u32)) {
+                        b.entries.push([q as u32, local[j], e]);
                     }
                 }
-                for &i in run {
-                    local[i as usize] = u32::MAX;
-                }
-                b.start.push(b.members.len() as u32);
-                b.entry_start.push(b.entries.len() as u32);
-                let last = *b.fac_start.last().unwrap();
-                b.fac_start.push(last + run.len() * run.len());
             }
+            for &i in run {
+                local[i as usize] = u32::MAX;
+            }
+            b.start.push(b.members.len() as u32);
+            b.entry_start.push(b.entries.len() as u32);
+            let last = *b.fac_start.last().unwrap();
+            b.fac_start.push(last + run.len() * run.len());
         }
-        b.slot = vec![u32::MAX; n];
-        for (q, &i) in b.members.iter().enumerate() {
-            b.slot[i as usize] = q as u32;
-        }
+        b.slot = crate::csr::positions(&b.members, n);
         b
     }
 
@@ -244,8 +241,8 @@ impl Blocks {
     /// y = A_BB^-1 r_B for every block B, the blocks' solutions side by side in block order
     /// (`start`; `slot` maps an unknown to its place), solved in fixed groups of `BLOCK_GROUP`
     /// blocks (in parallel on large systems; each block's arithmetic is the same in any
-    /// grouping). The common small blocks run through copies of the same loops with a constant
-    /// size (`block_solve_n`), which do the same operations in the same order.
+    /// grouping). The common small blocks run the same function with the size a constant
+    /// (`block_solve_n`), which the compiler can unroll: the same operations in the same order.
     fn solve_blocks(&self, fac: &[f64], r: &[f64], y: &mut Vec<f64>) {
         let solve = |k: usize, y: &mut [f64]| {
             let ids = &self.members[self.start[k] as usize..self.start[k + 1] as usize];
@@ -326,7 +323,7 @@ fn cholesky(nb: usize, f: &mut [f64]) -> bool {
     true
 }
 
-/// `cholesky` for a block of N unknowns (the loops unrolled; the same operations).
+/// `cholesky` with the size a constant (for the compiler to unroll; the same operations).
 #[inline(always)]
 fn cholesky_n<const N: usize>(f: &mut [f64]) -> bool {
     cholesky(N, &mut f[..N * N])
@@ -352,7 +349,7 @@ fn block_solve(nb: usize, f: &[f64], y: &mut [f64]) {
     }
 }
 
-/// `block_solve` for a block of N unknowns (the loops unrolled; the same operations).
+/// `block_solve` with the size a constant (for the compiler to unroll; the same operations).
 #[inline(always)]
 fn block_solve_n<const N: usize>(f: &[f64], y: &mut [f64]) {
     let (f, y): (&[f64], &mut [f64; N]) = (&f[..N * N], (&mut y[..N]).try_into().unwrap());
@@ -585,7 +582,7 @@ impl SpdSolver {
         info
     }
 
-    /// Jacobi-preconditioned CG from the start vector in `x`, to ||r|| <= tol ||b||.
+    /// Block-Jacobi-preconditioned CG from the start vector in `x`, to ||r|| <= tol ||b||.
     #[inline(never)]
     fn solve_cg(&mut self, a: SpdRows, b: &[f64], x: &mut [f64], tol: f64, max_iter: u32) -> SolveInfo {
         let n = a.diag.len();
@@ -778,54 +775,56 @@ mod tests {
         assert!(i4.iterations <= 1);
     }
 
-    /// Blocks over a row pattern from explicit groups of unknowns (as `Blocks::build` lays
-    /// them out).
-    fn blocks_of(n: usize, start: &[u32], col: &[u32], groups: &[&[u32]]) -> Blocks {
-        let mut b = Blocks { start: vec![0], entry_start: vec![0], fac_start: vec![0], ..Default::default() };
-        for g in groups {
-            b.members.extend_from_slice(g);
-            for (li, &i) in g.iter().enumerate() {
-                for e in start[i as usize]..start[i as usize + 1] {
-                    if let Some(lj) = g.iter().position(|&j| j == col[e as usize]) {
-                        b.entries.push([li as u32, lj as u32, e]);
-                    }
-                }
-            }
-            b.start.push(b.members.len() as u32);
-            b.entry_start.push(b.entries.len() as u32);
-            b.fac_start.push(b.fac_start.last().unwrap() + g.len() * g.len());
-        }
-        b.slot = vec![u32::MAX; n];
-        for (q, &i) in b.members.iter().enumerate() {
-            b.slot[i as usize] = q as u32;
-        }
-        b
-    }
-
     #[test]
     fn block_preconditioner_solves_each_block_and_sums_r_z() {
-        let n = 40;
+        // more unknowns than PAR_MIN, so that the chunked passes run in parallel on a pool of
+        // several threads, with blocks inside chunks, across a chunk boundary, and with members
+        // that interleave with unknowns outside the blocks
+        let c = chunks::FLUID as u32;
+        let n = crate::fluid::PAR_MIN + 2 * chunks::FLUID + 123;
         let (off, mut diag, offv) = laplace(n);
-        // a strongly coupled pattern with uneven entries, still SPD (diagonally dominant)
         let (start, col, src) = crate::csr::symmetric(n, &off);
         let vals: Vec<f64> = src.iter().map(|&k| offv[k as usize] * (1.0 + 0.37 * ((k * 13 % 7) as f64))).collect();
         for i in 0..n {
-            diag[i] = 1e-3 + (start[i]..start[i + 1]).map(|e| vals[e as usize]).sum::<f64>() * (1.0 + 0.01 * i as f64);
+            // diagonally dominant with uneven entries: SPD
+            diag[i] = 1e-3 + (start[i]..start[i + 1]).map(|e| vals[e as usize]).sum::<f64>() * (1.0 + 0.01 * (i % 97) as f64);
         }
-        // blocks of 2, 3, 4 (the unrolled sizes), 5 and 7 (the general loops); 17.. alone
-        let groups: [&[u32]; 5] = [&[0, 1], &[2, 3, 4], &[5, 6, 7, 8], &[9, 10, 11, 12, 13], &[20, 21, 22, 23, 24, 25, 26]];
-        let bk = blocks_of(n, &start, &col, &groups);
-        let mut fac = Vec::new();
-        bk.factor(&diag, &vals, &mut fac);
+        let mut runs: Vec<Vec<u32>> = vec![vec![0, 1], vec![2, 3, 4], vec![5, 6, 7, 8], vec![9, 10, 11, 12, 13], (20..27).collect()];
+        runs.push(vec![30, 32, 34]); // interleaved with 31 and 33
+        runs.push(vec![c - 2, c - 1, c, c + 1]); // across the first chunk boundary
+        runs.push(vec![2 * c - 1, 2 * c, 2 * c + 5]);
+        for k in 0..400u32 {
+            let i = 3 * c + 7 * k;
+            runs.push(if k % 3 == 0 { vec![i, i + 1] } else { vec![i, i + 2, i + 3] });
+        }
+        let bk = Blocks::from_runs(n, &start, &col, runs.iter().map(|r| r.as_slice()));
+        assert_eq!(bk.len(), runs.len());
         let r: Vec<f64> = (0..n).map(|i| ((i * 7919) % 13) as f64 - 6.0).collect();
         let jacobi: Vec<f64> = (0..n).map(|i| r[i] / diag[i]).collect();
-        let mut z = jacobi.clone();
-        let mut y = Vec::new();
-        let rz = bk.apply(&fac, &r, &mut z, &mut y);
-        assert_eq!(rz.to_bits(), dot(&r, &z).to_bits());
-        for g in groups {
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut fac = Vec::new();
+                bk.factor(&diag, &vals, &mut fac);
+                let (mut z, mut y) = (jacobi.clone(), Vec::new());
+                let rz = bk.apply(&fac, &r, &mut z, &mut y);
+                (z, rz, y)
+            })
+        };
+        let (z, rz, y) = run(1);
+        let (z3, rz3, _) = run(3);
+        assert_eq!(rz.to_bits(), rz3.to_bits(), "r.z differs between 1 and 3 threads");
+        assert!(z.iter().zip(&z3).all(|(a, b)| a.to_bits() == b.to_bits()), "z differs between 1 and 3 threads");
+        // the fused pass equals a scatter of the block solutions followed by `dot`
+        let mut scattered = jacobi.clone();
+        for (&i, &v) in bk.members.iter().zip(&y) {
+            scattered[i as usize] = v;
+        }
+        assert!(z.iter().zip(&scattered).all(|(a, b)| a.to_bits() == b.to_bits()));
+        assert_eq!(rz.to_bits(), dot(&r, &scattered).to_bits());
+        // each block solved: (A_BB z_B)_i = r_i; the other unknowns keep r / d
+        for g in &runs {
             for &i in g {
-                // (A_BB z_B)_i = r_i
                 let mut s = diag[i as usize] * z[i as usize];
                 for e in start[i as usize]..start[i as usize + 1] {
                     if g.contains(&col[e as usize]) {
@@ -835,21 +834,11 @@ mod tests {
                 assert!((s - r[i as usize]).abs() < 1e-12 * r[i as usize].abs().max(1.0), "row {i}: {s} vs {}", r[i as usize]);
             }
         }
-        for i in (14..20).chain(27..n) {
-            assert_eq!(z[i].to_bits(), jacobi[i].to_bits(), "unknown {i} outside the blocks changed");
-        }
-        // the unrolled sizes do what the general loops do, bit for bit
-        for (k, g) in groups.iter().enumerate().take(3) {
-            let f = &fac[bk.fac_start[k]..bk.fac_start[k + 1]];
-            let mut a: Vec<f64> = g.iter().map(|&i| r[i as usize]).collect();
-            let mut b = a.clone();
-            block_solve(g.len(), f, &mut a);
-            match g.len() {
-                2 => block_solve_n::<2>(f, &mut b),
-                3 => block_solve_n::<3>(f, &mut b),
-                _ => block_solve_n::<4>(f, &mut b),
+        let member = crate::csr::positions(&bk.members, n);
+        for i in 0..n {
+            if member[i] == u32::MAX {
+                assert_eq!(z[i].to_bits(), jacobi[i].to_bits(), "unknown {i} outside the blocks changed");
             }
-            assert_eq!(a.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), b.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
         }
     }
 

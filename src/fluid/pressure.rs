@@ -697,8 +697,11 @@ fn residual_rows(b: &[f64], dinv: &[f64], r: &mut [f64], z: &mut [f64]) -> [f64;
 /// in row order.
 #[inline(always)]
 fn step_rows(alpha: f64, p: &[f64], ap: &[f64], dinv: &[f64], x: &mut [f64], r: &mut [f64], z: &mut [f64]) -> [f64; 2] {
+    // equal-length views: no per-element bounds checks in the loop
+    let m = x.len();
+    let (p, ap, dinv, r, z) = (&p[..m], &ap[..m], &dinv[..m], &mut r[..m], &mut z[..m]);
     let (mut rz, mut rr) = (0.0, 0.0);
-    for q in 0..x.len().min(p.len()).min(ap.len()).min(dinv.len()).min(r.len()).min(z.len()) {
+    for q in 0..m {
         x[q] += alpha * p[q];
         r[q] -= alpha * ap[q];
         z[q] = r[q] * dinv[q];

@@ -207,8 +207,9 @@ impl Blocks {
         self.len() == 0
     }
 
-    /// Dense Cholesky factors of the blocks of A (diag, vals in the row pattern) into `fac`;
-    /// a block that is not positive definite keeps the identity (Jacobi on it).
+    /// Dense Cholesky factors of the blocks of A (diag, vals in the row pattern) into `fac`:
+    /// per block L in the lower triangle and L^T in the upper (`block_solve`); a block that is
+    /// not positive definite gets the square roots of its diagonal (Jacobi on it).
     fn factor(&self, diag: &[f64], vals: &[f64], fac: &mut Vec<f64>) {
         fac.clear();
         fac.resize(*self.fac_start.last().unwrap_or(&0), 0.0);
@@ -234,6 +235,12 @@ impl Blocks {
                 }
                 for q in 0..nb {
                     f[q * nb + q] = diag[ids[q] as usize].sqrt();
+                }
+            }
+            // L^T into the upper triangle, so that the back substitution reads rows
+            for i in 0..nb {
+                for q in i + 1..nb {
+                    f[i * nb + q] = f[q * nb + i];
                 }
             }
         };
@@ -377,8 +384,8 @@ fn cholesky_n<const N: usize>(f: &mut [f64]) -> bool {
     cholesky(N, &mut f[..N * N])
 }
 
-/// Forward and back substitution with a dense lower factor L (row-major, nb x nb, A = L L^T):
-/// y = A^-1 y in place.
+/// Forward and back substitution with a dense factor (row-major, nb x nb, A = L L^T; L in the
+/// lower triangle and its transpose in the upper, so both passes read rows): y = A^-1 y in place.
 #[inline(always)]
 fn block_solve(nb: usize, f: &[f64], y: &mut [f64]) {
     for i in 0..nb {
@@ -390,8 +397,9 @@ fn block_solve(nb: usize, f: &[f64], y: &mut [f64]) {
     }
     for i in (0..nb).rev() {
         let mut s = y[i];
+        // L_qi = (L^T)_iq
         for q in i + 1..nb {
-            s -= f[q * nb + i] * y[q];
+            s -= f[i * nb + q] * y[q];
         }
         y[i] = s / f[i * nb + i];
     }

@@ -87,9 +87,9 @@ pub struct Structure {
 /// Block-Jacobi structure: groups of unknowns solved exactly (dense Cholesky) inside the CG
 /// preconditioner; every other unknown is a 1 x 1 block (Jacobi). Blocks are the connected
 /// sets of unknowns joined by T2T channels (the triangle cells of one pore); a set larger than
-/// `MAX_BLOCK` is split into runs of `MAX_BLOCK` consecutive unknowns of its breadth-first
-/// order over the T2T channels (from its smallest unknown), so that each run is a connected
-/// piece of the pore. Members of a block ascending; blocks listed by their smallest unknown.
+/// `MAX_BLOCK` is cut into connected pieces of at most `MAX_BLOCK`, grown breadth-first over
+/// its T2T channels (`split_large`). Members of a block ascending; blocks listed by their
+/// smallest unknown.
 #[derive(Clone, Debug, Default)]
 pub struct Blocks {
     /// Members of each block (ascending), CSR `start`.
@@ -107,9 +107,10 @@ pub struct Blocks {
 }
 
 /// Largest block of the block-Jacobi preconditioner (unknowns). The pores that cracks join
-/// reach 87-186 triangle cells in the triangle run of the reference specimen (wet_100): a
-/// block cut through a pore leaves its strong T2T coupling to the CG iterations (12 per solve
-/// on average over the run with 64, 2.3 with 256). The dense factor costs n^3 / 3 per solve.
+/// reach 87-186 triangle cells in the triangle run of the reference specimen (wet_100), and a
+/// block cut through a pore leaves its strong T2T coupling to the CG iterations (measured in
+/// docs/performance.md, "Triangle cells: pores larger than the block limit"). A block of n
+/// costs n^3 / 3 per solve to factor, n^2 per CG iteration, and n^2 f64 of scratch.
 pub const MAX_BLOCK: usize = 256;
 
 impl Blocks {
@@ -160,6 +161,7 @@ impl Blocks {
             fill[r] += 1;
         }
         let groups = (0..n).map(|r| &grouped[at[r] as usize..at[r + 1] as usize]).filter(|g| g.len() >= 2);
+        // the common case, without the adjacency that only a cut needs
         if groups.clone().all(|g| g.len() <= MAX_BLOCK) {
             return Blocks::from_runs(n, m_start, m_col, groups);
         }
@@ -180,7 +182,7 @@ impl Blocks {
             for (q, &i) in run.iter().enumerate() {
                 for e in m_start[i as usize]..m_start[i as usize + 1] {
                     let j = m_col[e as usize] as usize;
-                    if local[j] != u32::MAX && run.contains(&(j as u32)) {
+                    if local[j] != u32::MAX {
                         b.entries.push([q as u32, local[j], e]);
                     }
                 }
@@ -314,39 +316,49 @@ impl Blocks {
     }
 }
 
-/// The runs of `groups` (connected sets of unknowns over the `pairs`, each ascending, listed
-/// by their smallest member): a group of at most `MAX_BLOCK` as it is; a larger one in runs of
-/// `MAX_BLOCK` consecutive unknowns of its breadth-first order over the pairs from its smallest
-/// member (neighbours in pair order), each run ascending. Runs listed by their smallest member.
+/// The runs of `groups`: whole, disjoint connected components of the unknowns over the
+/// `pairs` (each ascending, listed by their smallest member). A group of at most `MAX_BLOCK` is
+/// one run as it is. A larger one is cut into connected runs: each grows breadth-first over the
+/// pairs (neighbours in pair order) from the group's smallest unknown not yet in a run, through
+/// unknowns not yet in a run, until it has `MAX_BLOCK` members or cannot grow; a run of one
+/// unknown is left out (Jacobi on it). Each run ascending; runs listed by their smallest member.
 fn split_large<'a>(n: usize, pairs: &[[u32; 2]], groups: impl Iterator<Item = &'a [u32]>) -> Vec<Vec<u32>> {
     let (start, col, _) = crate::csr::symmetric(n, pairs);
-    let mut seen = vec![false; n];
-    let mut queue: Vec<u32> = Vec::new();
+    // every unknown is in at most one group, so one flag per unknown serves all groups
+    let mut taken = vec![false; n];
+    let mut run: Vec<u32> = Vec::new();
     let mut runs: Vec<Vec<u32>> = Vec::new();
     for g in groups {
         if g.len() <= MAX_BLOCK {
             runs.push(g.to_vec());
             continue;
         }
-        queue.clear();
-        queue.push(g[0]);
-        seen[g[0] as usize] = true;
-        let mut head = 0;
-        while head < queue.len() {
-            let i = queue[head] as usize;
-            head += 1;
-            for &j in &col[start[i] as usize..start[i + 1] as usize] {
-                if !seen[j as usize] {
-                    seen[j as usize] = true;
-                    queue.push(j);
+        for &seed in g {
+            if taken[seed as usize] {
+                continue;
+            }
+            run.clear();
+            run.push(seed);
+            taken[seed as usize] = true;
+            let mut head = 0;
+            'grow: while head < run.len() {
+                let i = run[head] as usize;
+                head += 1;
+                for &j in &col[start[i] as usize..start[i + 1] as usize] {
+                    if run.len() == MAX_BLOCK {
+                        break 'grow;
+                    }
+                    if !taken[j as usize] {
+                        taken[j as usize] = true;
+                        run.push(j);
+                    }
                 }
             }
-        }
-        debug_assert_eq!(queue.len(), g.len(), "a group is connected over the pairs");
-        for piece in queue.chunks(MAX_BLOCK).filter(|p| p.len() >= 2) {
-            let mut run = piece.to_vec();
-            run.sort_unstable();
-            runs.push(run);
+            if run.len() >= 2 {
+                let mut r = run.clone();
+                r.sort_unstable();
+                runs.push(r);
+            }
         }
     }
     runs.sort_unstable_by_key(|r| r[0]);
@@ -834,72 +846,117 @@ mod tests {
         assert!(i4.iterations <= 1);
     }
 
-    /// A pore of `m` triangle cells as a tree (a comb: a spine with a tooth on every second
-    /// cell), its cells numbered in a scrambled order (as a mesh numbers them) and interleaved
-    /// with `m` other unknowns; strong T2T-like links inside the pore, weak links from every
-    /// pore cell to its neighbour outside. Returns (n, the pore's pairs, all pairs, their
-    /// values). `m` must be coprime with 38, the scramble's step.
-    fn pore(m: usize) -> (usize, Vec<[u32; 2]>, Vec<[u32; 2]>, Vec<f64>) {
-        assert_eq!((0..m).map(|k| (k * 38) % m).collect::<std::collections::BTreeSet<_>>().len(), m, "38 and m coprime");
-        let n = 2 * m;
-        let cell = |k: usize| (2 * ((k * 38) % m)) as u32;
-        let mut inner = Vec::new();
-        for k in 1..m {
-            // spine on the even cells, a tooth hanging from the cell before each odd one
-            let parent = if k % 2 == 0 { k.saturating_sub(2) } else { k - 1 };
-            inner.push([cell(parent).min(cell(k)), cell(parent).max(cell(k))]);
+    /// A comb of `m` cells (a spine with a tooth on every second cell) on the unknowns
+    /// `base + step * perm(k)`, numbered in a scrambled order (as a mesh numbers them) in which
+    /// the smallest unknown lies in the middle of the comb, on a tooth: the comb's pairs.
+    /// `m` must be coprime with 38, the scramble's step.
+    fn comb(m: usize, base: u32, step: u32) -> Vec<[u32; 2]> {
+        let perm = |k: usize| ((38 * (k + m / 2)) % m) as u32;
+        assert_eq!((0..m).map(perm).collect::<std::collections::BTreeSet<_>>().len(), m, "38 and m coprime");
+        let cell = |k: usize| base + step * perm(k);
+        (1..m)
+            .map(|k| {
+                let parent = if k % 2 == 0 { k - 2 } else { k - 1 };
+                [cell(parent).min(cell(k)), cell(parent).max(cell(k))]
+            })
+            .collect()
+    }
+
+    /// True when `run` is connected over `pairs`.
+    fn connected(run: &[u32], pairs: &[[u32; 2]]) -> bool {
+        let mut reached = vec![run[0]];
+        let mut grew = true;
+        while grew {
+            grew = false;
+            for &[a, b] in pairs {
+                for (x, y) in [(a, b), (b, a)] {
+                    if reached.contains(&x) && run.contains(&y) && !reached.contains(&y) {
+                        reached.push(y);
+                        grew = true;
+                    }
+                }
+            }
         }
-        let mut all = inner.clone();
-        let mut vals = vec![1e6; inner.len()];
-        for k in 0..m {
-            all.push([cell(k), cell(k) + 1]);
-            vals.push(1.0);
-        }
-        (n, inner, all, vals)
+        reached.len() == run.len()
     }
 
     #[test]
     fn large_pores_split_into_connected_runs() {
-        let m = 3 * MAX_BLOCK + 17;
-        let (n, inner, _, _) = pore(m);
-        let group: Vec<u32> = (0..m as u32).map(|k| 2 * k).collect();
-        let small: Vec<u32> = vec![1, 3, 5];
-        let runs = split_large(n, &inner, [&group[..], &small[..]].into_iter());
-        // the small group as it is; the large one covered exactly, in runs of at most MAX_BLOCK
-        assert!(runs.contains(&small));
-        let mut covered: Vec<u32> = runs.iter().filter(|r| **r != small).flatten().copied().collect();
-        covered.sort_unstable();
-        assert_eq!(covered, group);
+        // two large pores (a comb on the even unknowns, one on the odd ones) and a small one
+        let (m1, m2) = (3 * MAX_BLOCK + 17, MAX_BLOCK + 93);
+        let n = 2 * m1 + 3;
+        let mut pairs = comb(m1, 0, 2);
+        pairs.extend(comb(m2, 1, 2));
+        pairs.extend([[2 * m1 as u32, 2 * m1 as u32 + 1], [2 * m1 as u32 + 1, 2 * m1 as u32 + 2]]);
+        // the smallest unknown of the first comb is a tooth in its middle
+        let first = comb(m1, 0, 2);
+        assert_eq!(first.iter().filter(|p| p.contains(&0)).count(), 1);
+        let groups: Vec<Vec<u32>> = vec![
+            (0..m1 as u32).map(|k| 2 * k).collect(),
+            (0..m2 as u32).map(|k| 1 + 2 * k).collect(),
+            vec![2 * m1 as u32, 2 * m1 as u32 + 1, 2 * m1 as u32 + 2],
+        ];
+        let runs = split_large(n, &pairs, groups.iter().map(|g| &g[..]));
+        assert!(runs.contains(&groups[2]), "a small pore is one run");
         assert!(runs.iter().all(|r| r.len() >= 2 && r.len() <= MAX_BLOCK && r.windows(2).all(|w| w[0] < w[1])));
         assert!(runs.windows(2).all(|w| w[0][0] < w[1][0]), "runs listed by their smallest member");
-        assert_eq!(runs.iter().filter(|r| **r != small).count(), m.div_ceil(MAX_BLOCK));
-        // each run of the large group is connected over the pore's pairs
-        for r in runs.iter().filter(|r| **r != small) {
-            let mut reached = vec![r[0]];
-            let mut grew = true;
-            while grew {
-                grew = false;
-                for &[a, b] in &inner {
-                    for (x, y) in [(a, b), (b, a)] {
-                        if reached.contains(&x) && r.contains(&y) && !reached.contains(&y) {
-                            reached.push(y);
-                            grew = true;
-                        }
-                    }
-                }
+        for g in &groups[..2] {
+            let mine: Vec<&Vec<u32>> = runs.iter().filter(|r| g.contains(&r[0])).collect();
+            assert!(mine.len() >= g.len().div_ceil(MAX_BLOCK));
+            // no unknown in two runs, and nearly all of the pore in runs (a few may be left to Jacobi)
+            let mut covered: Vec<u32> = mine.iter().flat_map(|r| r.iter().copied()).collect();
+            covered.sort_unstable();
+            assert!(covered.windows(2).all(|w| w[0] < w[1]) && covered.iter().all(|i| g.contains(i)));
+            assert!(covered.len() + 8 >= g.len(), "{} of {} cells in runs", covered.len(), g.len());
+            for r in mine {
+                assert!(connected(r, &pairs), "a run of {} members is not connected", r.len());
             }
-            assert_eq!(reached.len(), r.len(), "a run of {} members is not connected", r.len());
         }
     }
 
     #[test]
+    fn blocks_follow_the_t2t_channels_of_the_network() {
+        // cells: a 301-cell pore (T2T), a 3-cell pore (T2T) with a drained cell on it, and an
+        // S2S channel between the two pores, which must not join them
+        let m = 301;
+        let drained = m + 3;
+        let nc = m + 4;
+        let mut net = Network { cell_volume: vec![1.0; nc], ..Default::default() };
+        let mut chan = comb(m, 0, 1);
+        chan.extend([[m as u32, m as u32 + 1], [m as u32 + 1, m as u32 + 2], [m as u32 + 2, drained as u32], [5, m as u32]]);
+        net.channel_cells = chan.clone();
+        net.channel_kind = vec![super::super::network::CHANNEL_T2T; chan.len()];
+        *net.channel_kind.last_mut().unwrap() = super::super::network::CHANNEL_S2S;
+        let uid: Vec<u32> = (0..nc as u32).map(|c| if c as usize == drained { u32::MAX } else { c }).collect();
+        let pairs: Vec<[u32; 2]> = chan.iter().filter(|&&[a, b]| a as usize != drained && b as usize != drained).copied().collect();
+        let (start, col, _) = crate::csr::symmetric(nc - 1, &pairs);
+        let bk = Blocks::build(&net, &uid, &start, &col);
+        let blocks: Vec<&[u32]> = (0..bk.len()).map(|k| &bk.members[bk.start[k] as usize..bk.start[k + 1] as usize]).collect();
+        assert!(blocks.contains(&&[m as u32, m as u32 + 1, m as u32 + 2][..]), "the small pore is one block, without the drained cell");
+        let large: Vec<&[u32]> = blocks.iter().copied().filter(|b| (b[0] as usize) < m).collect();
+        assert_eq!(large.len() + 1, blocks.len());
+        assert!(large.len() >= 2 && large.iter().all(|b| b.len() <= MAX_BLOCK && b.iter().all(|&i| (i as usize) < m)));
+        let t2t = comb(m, 0, 1);
+        assert!(large.iter().all(|b| connected(b, &t2t)));
+    }
+
+    #[test]
     fn a_pore_within_the_block_limit_is_solved_in_few_iterations() {
-        // a pore of 201 cells (the size cracks make in the reference specimen), with a stiff
-        // inner coupling: one block, so CG needs few iterations; cut into runs of 64 unknowns in
-        // unknown order (the old limit) it needs many
+        // a pore of 201 cells (larger than the 87-186-cell pores of the reference specimen's
+        // triangle run, above the old limit of 64) with a stiff inner coupling, its cells
+        // interleaved with other unknowns and weakly linked to them: one block, so CG needs
+        // few iterations; cut into runs of 64 unknowns in unknown order (the old rule) it
+        // needs many
         let m = 201;
-        assert!(m <= MAX_BLOCK);
-        let (n, inner, all, offv) = pore(m);
+        assert!(m <= MAX_BLOCK, "the test needs the pore in one block");
+        let n = 2 * m;
+        let inner = comb(m, 0, 2);
+        let mut all = inner.clone();
+        let mut offv = vec![1e6; inner.len()];
+        for k in 0..m as u32 {
+            all.push([2 * k, 2 * k + 1]);
+            offv.push(1.0);
+        }
         let (start, col, src) = crate::csr::symmetric(n, &all);
         let vals: Vec<f64> = src.iter().map(|&k| offv[k as usize]).collect();
         let diag: Vec<f64> = (0..n).map(|i| 1e-3 + (start[i]..start[i + 1]).map(|e| vals[e as usize]).sum::<f64>()).collect();
@@ -913,7 +970,7 @@ mod tests {
             assert!(!info.fallback && info.residual <= 1e-10);
             info.iterations
         };
-        let whole = iterations(split_large(n, &inner, std::iter::once(&group[..])));
+        let whole = iterations(vec![group.clone()]);
         let cut = iterations(group.chunks(64).map(|c| c.to_vec()).collect());
         // measured: 11 and 171
         assert!(whole <= 15, "{whole} iterations with the pore as one block");

@@ -409,8 +409,9 @@ fn find(parent: &mut [u32], mut a: u32) -> u32 {
     a
 }
 
-/// Labels 0.. of the sets of a union-find forest, numbered by their smallest member.
-fn union_labels(n: usize, joins: impl Iterator<Item = (u32, u32)>) -> (Vec<u32>, usize) {
+/// Labels 0.. of the sets of a union-find forest over n items joined by `joins`, numbered in
+/// the order of their smallest members; returns (label of each item, number of sets).
+pub(crate) fn union_labels(n: usize, joins: impl Iterator<Item = (u32, u32)>) -> (Vec<u32>, usize) {
     let mut parent: Vec<u32> = (0..n as u32).collect();
     for (a, b) in joins {
         let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));

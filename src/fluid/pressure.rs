@@ -116,15 +116,6 @@ pub const MAX_BLOCK: usize = 256;
 impl Blocks {
     fn build(net: &Network, uid: &[u32], m_start: &[u32], m_col: &[u32]) -> Blocks {
         let n = m_start.len() - 1;
-        let mut parent: Vec<u32> = (0..n as u32).collect();
-        fn find(p: &mut [u32], mut a: u32) -> u32 {
-            while p[a as usize] != a {
-                let g = p[p[a as usize] as usize];
-                p[a as usize] = g;
-                a = g;
-            }
-            a
-        }
         // the T2T channels between unknowns, in channel order
         let t2t: Vec<[u32; 2]> = net
             .channel_cells
@@ -137,30 +128,16 @@ impl Blocks {
         if t2t.is_empty() {
             return Blocks::default();
         }
-        for &[ua, ub] in &t2t {
-            let (ra, rb) = (find(&mut parent, ua), find(&mut parent, ub));
-            if ra != rb {
-                parent[ra.max(rb) as usize] = ra.min(rb);
-            }
-        }
-        // group by root (roots are the smallest members), in unknown order
-        let root: Vec<u32> = (0..n as u32).map(|i| find(&mut parent, i)).collect();
-        let mut count = vec![0u32; n];
-        for &r in &root {
-            count[r as usize] += 1;
-        }
-        let mut at = vec![0u32; n + 1];
-        for i in 0..n {
-            at[i + 1] = at[i] + count[i];
-        }
+        let (set, sets) = super::network::union_labels(n, t2t.iter().map(|&[a, b]| (a, b)));
+        // the unknowns of each set, ascending; the sets in the order of their smallest members
+        let at = crate::csr::starts(sets, set.iter().map(|&s| s as usize));
         let mut fill = at.clone();
         let mut grouped = vec![0u32; n];
-        for i in 0..n {
-            let r = root[i] as usize;
-            grouped[fill[r] as usize] = i as u32;
-            fill[r] += 1;
+        for (i, &s) in set.iter().enumerate() {
+            grouped[fill[s as usize] as usize] = i as u32;
+            fill[s as usize] += 1;
         }
-        let groups = (0..n).map(|r| &grouped[at[r] as usize..at[r + 1] as usize]).filter(|g| g.len() >= 2);
+        let groups = (0..sets).map(|s| &grouped[at[s] as usize..at[s + 1] as usize]).filter(|g| g.len() >= 2);
         // the common case, without the adjacency that only a cut needs
         if groups.clone().all(|g| g.len() <= MAX_BLOCK) {
             return Blocks::from_runs(n, m_start, m_col, groups);

@@ -21,7 +21,7 @@
 use crate::chunks;
 use crate::fluid::FluidForces;
 use crate::fluid::mesh::{MeshParams, Packing};
-use crate::fluid::network::{GeometryCheck, Network, NetworkParams, build_network};
+use crate::fluid::network::{GeometryCheck, Network, NetworkParams, Shapes, build_network};
 use crate::fluid::params::{Boundary, FluidParams, Phases};
 use crate::fluid::pressure::LinearSolver;
 use crate::fluid::remesh::Contacts;
@@ -201,11 +201,11 @@ impl Coupling {
     /// Stage `fluid_geometry`: on check steps the network's walls follow the particles to
     /// their current positions (the flow's geometry between rebuilds, and the first half of
     /// the remesh check); the outcome goes to [`Coupling::remesh`].
-    pub fn follow_particles(&self, s: &mut State) -> Option<GeometryCheck> {
+    pub fn follow_particles(&self, s: &mut State, shapes: &mut Shapes) -> Option<GeometryCheck> {
         let level = self.broken_level(s);
         let plates = Coupling::plate_ys(s);
         let p = &s.particles;
-        s.fluid.follow_particles(&p.x, &p.y, &p.radius, plates, level, &self.fluid)
+        s.fluid.follow_particles(&p.x, &p.y, &p.radius, plates, level, &self.fluid, shapes)
     }
 
     /// Stage `fluid_remesh`: rebuilds the network when the criterion says so, given this step's

@@ -402,7 +402,7 @@ impl Pipeline {
     /// the outcome waits in the scratch for `fluid_remesh` of the same step.
     fn fluid_geometry(&mut self, s: &mut State) {
         if let Some(c) = &self.coupling {
-            self.scratch.geometry = c.follow_particles(s);
+            self.scratch.geometry = c.follow_particles(s, &mut self.scratch.fluid.shapes);
         }
     }
 

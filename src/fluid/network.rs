@@ -919,82 +919,135 @@ pub struct GeometryCheck {
 /// collapsed: the mesh no longer describes the pore space there and must be rebuilt.
 pub const COLLAPSE: f64 = 0.1;
 
-/// One kept triangle at the current positions: per edge k the unit vector u_k from v[k] to
-/// v[k+1] and its length d_k, per corner the radius, and the signed area.
-#[derive(Clone, Copy, Default)]
-struct TriGeometry {
-    u: [[f64; 2]; 3],
-    d: [f64; 3],
-    r: [f64; 3],
-    area: f64,
+/// The kept triangles at the current positions (scratch of `update_geometry`, not state: it
+/// carries nothing from one call to the next but its allocations). Per triangle t, edge k runs
+/// from vertex k to vertex k + 1 and corner k sits at vertex k.
+#[derive(Clone, Debug, Default)]
+pub struct Shapes {
+    /// Unit vector u_k of edge k [-] (0 for an edge of zero length).
+    ux: Vec<[f64; 3]>,
+    uy: Vec<[f64; 3]>,
+    /// Length d_k of edge k [m].
+    d: Vec<[f64; 3]>,
+    /// Radius r_k at corner k [m] (0 at a plate vertex).
+    r: Vec<[f64; 3]>,
+    /// Corner k's arc chord vector t R(r_k (u_k + u_{k+2})), R(x, y) = (y, -x) [m^2].
+    cx: Vec<[f64; 3]>,
+    cy: Vec<[f64; 3]>,
+    /// Signed area [m^2].
+    area: Vec<f64>,
+    /// Per sweep (`Network::sweep_item` order): its vector [m^2] and the weight of its second
+    /// vertex [-] (`Shapes::sweep`).
+    sweep: Vec<([f64; 2], f64)>,
+    /// Per wall: its force vector a [m^2].
+    wall: Vec<[f64; 2]>,
 }
 
-impl TriGeometry {
-    /// Corner k's arc chord vector t R(r_k (u_k + u_{k+2})), R(x, y) = (y, -x).
-    #[inline]
-    fn corner(&self, k: usize, t: f64) -> [f64; 2] {
-        let (u, up, r) = (self.u[k], self.u[(k + 2) % 3], self.r[k]);
-        [t * r * (u[1] + up[1]), -t * r * (u[0] + up[0])]
-    }
-    /// Edge k's vector t R(d_k u_k) (a plate edge).
-    #[inline]
-    fn edge(&self, k: usize, t: f64) -> [f64; 2] {
-        let (u, d) = (self.u[k], self.d[k]);
-        [t * d * u[1], -t * d * u[0]]
-    }
-    /// Edge k's sweep vector t R((d_k - r_k - r_{k+1}) u_k) and the weight of its second
-    /// vertex (r_k + d_k - r_{k+1}) / (2 d_k).
-    #[inline]
-    fn sweep(&self, k: usize, t: f64) -> ([f64; 2], f64) {
-        let (u, d, ra, rb) = (self.u[k], self.d[k], self.r[k], self.r[(k + 1) % 3]);
-        let len = t * (d - ra - rb);
-        ([len * u[1], -len * u[0]], if d > 0.0 { (ra + d - rb) / (2.0 * d) } else { 0.5 })
-    }
-}
+/// Triangles per block of the inner loops of `Shapes::compute` (the block's edges stay in L1).
+const TRI_BLOCK: usize = 128;
 
-fn tri_geometry(net: &Network, t: usize, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2]) -> TriGeometry {
-    let v = net.tri_vertex[t];
-    let mut c = [[0.0; 2]; 3];
-    let mut g = TriGeometry::default();
-    for k in 0..3 {
-        (c[k], g.r[k]) = net.vertex(v[k], x, y, r, plates);
+impl Shapes {
+    /// Edge k of triangle t as a plate edge: t R(d_k u_k) [m^2].
+    #[inline]
+    fn edge(&self, t: usize, k: usize, th: f64) -> [f64; 2] {
+        let (ux, uy, d) = (self.ux[t][k], self.uy[t][k], self.d[t][k]);
+        [th * d * uy, -th * d * ux]
     }
-    for k in 0..3 {
-        let (ex, ey) = (c[(k + 1) % 3][0] - c[k][0], c[(k + 1) % 3][1] - c[k][1]);
-        g.d[k] = (ex * ex + ey * ey).sqrt();
-        if g.d[k] > 0.0 {
-            g.u[k] = [ex / g.d[k], ey / g.d[k]];
+
+    /// Item `it` = 3 t + k as a sweep: t R((d_k - r_k - r_{k+1}) u_k) [m^2] and the weight of
+    /// its second vertex (r_k + d_k - r_{k+1}) / (2 d_k) [-].
+    #[inline]
+    fn sweep(&self, it: u32, th: f64) -> ([f64; 2], f64) {
+        let (t, k) = ((it / 3) as usize, (it % 3) as usize);
+        let (ux, uy, d, ra, rb) = (self.ux[t][k], self.uy[t][k], self.d[t][k], self.r[t][k], self.r[t][(k + 1) % 3]);
+        let len = th * (d - ra - rb);
+        ([len * uy, -len * ux], if d > 0.0 { (ra + d - rb) / (2.0 * d) } else { 0.5 })
+    }
+
+    /// Every kept triangle of `net` at the given configuration (thickness `th` [m]), in fixed
+    /// chunks of triangles (parallel on large networks). Within a chunk, blocks of `TRI_BLOCK`
+    /// triangles: the vertex gather first, then the edge lengths and unit vectors in one flat
+    /// loop over the block's edges, whose square roots and divisions the compiler vectorises,
+    /// then the corners. Every value is the same IEEE operations on the same operands as a
+    /// triangle at a time would give: the bits do not depend on the blocking.
+    fn compute(&mut self, net: &Network, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2], th: f64) {
+        let nt = net.tri_vertex.len();
+        for v in [&mut self.ux, &mut self.uy, &mut self.d, &mut self.r, &mut self.cx, &mut self.cy] {
+            v.resize(nt, [0.0; 3]);
         }
+        self.area.resize(nt, 0.0);
+        let slots = (&mut self.ux[..], &mut self.uy[..], &mut self.d[..], &mut self.r[..], &mut self.cx[..], &mut self.cy[..], &mut self.area[..]);
+        crate::chunks::map(super::parallel(nt), crate::chunks::FLUID, slots, |q, (ux, uy, d, rc, cx, cy, area)| {
+            const E: usize = 3 * TRI_BLOCK;
+            let (mut ex, mut ey) = ([0.0f64; E], [0.0f64; E]);
+            let t0 = q * crate::chunks::FLUID;
+            for b0 in (0..ux.len()).step_by(TRI_BLOCK) {
+                let m = TRI_BLOCK.min(ux.len() - b0);
+                for l in 0..m {
+                    let v = net.tri_vertex[t0 + b0 + l];
+                    let mut c = [[0.0; 2]; 3];
+                    for k in 0..3 {
+                        (c[k], rc[b0 + l][k]) = net.vertex(v[k], x, y, r, plates);
+                    }
+                    for k in 0..3 {
+                        ex[3 * l + k] = c[(k + 1) % 3][0] - c[k][0];
+                        ey[3 * l + k] = c[(k + 1) % 3][1] - c[k][1];
+                    }
+                    area[b0 + l] = geom::tri_area_signed(&c);
+                }
+                let (bx, by, bd) = (ux[b0..b0 + m].as_flattened_mut(), uy[b0..b0 + m].as_flattened_mut(), d[b0..b0 + m].as_flattened_mut());
+                for e in 0..3 * m {
+                    let de = (ex[e] * ex[e] + ey[e] * ey[e]).sqrt();
+                    bd[e] = de;
+                    // a select: u = 0 on an edge of zero length
+                    let (vx, vy) = (ex[e] / de, ey[e] / de);
+                    (bx[e], by[e]) = if de > 0.0 { (vx, vy) } else { (0.0, 0.0) };
+                }
+                for l in b0..b0 + m {
+                    for k in 0..3 {
+                        let (up, rk) = ((k + 2) % 3, rc[l][k]);
+                        cx[l][k] = th * rk * (uy[l][k] + uy[l][up]);
+                        cy[l][k] = -th * rk * (ux[l][k] + ux[l][up]);
+                    }
+                }
+            }
+        });
+        let mut sweep = std::mem::take(&mut self.sweep);
+        super::map_into(&mut sweep, net.sweep_item.len(), |q| self.sweep(net.sweep_item[q], th));
+        self.sweep = sweep;
     }
-    g.area = geom::tri_area_signed(&c);
-    g
 }
 
 /// Recomputes the wall vectors, rate vectors and T2T widths from the current positions
 /// (particle centres x, y, radii r, plates [bottom y, top y]); reports collapsed triangles.
-#[inline(never)]
 pub fn update_geometry(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2]) -> GeometryCheck {
+    update_geometry_with(net, x, y, r, plates, &mut Shapes::default())
+}
+
+/// `update_geometry` with the caller's scratch (the same results).
+#[inline(never)]
+pub fn update_geometry_with(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2], shapes: &mut Shapes) -> GeometryCheck {
     let nt = net.tri_vertex.len();
-    let mut geo: Vec<TriGeometry> = Vec::new();
-    super::map_into(&mut geo, nt, |t| tri_geometry(net, t, x, y, r, plates));
-    let collapsed = (0..nt).filter(|&t| !(geo[t].area > COLLAPSE * net.tri_area0[t].abs())).count();
+    let t_th = net.thickness;
+    shapes.compute(net, x, y, r, plates, t_th);
+    let mut wv = std::mem::take(&mut shapes.wall);
+    let geo = &*shapes;
+    let collapsed = (0..nt).filter(|&t| !(geo.area[t] > COLLAPSE * net.tri_area0[t].abs())).count();
     let n = net.n_particles;
     let nw = net.wall_owner.len();
     // per wall: force vector a (its corner arcs, or its plate edges) and rate vector r = a + its
     // sweep shares
-    let t_th = net.thickness;
     let one = |w: usize| -> [f64; 2] {
         let owner = net.wall_owner[w];
         let mut a = [0.0, 0.0];
         for &it in &net.wall_member[net.wall_member_start[w] as usize..net.wall_member_start[w + 1] as usize] {
-            let (g, k) = (&geo[(it / 3) as usize], (it % 3) as usize);
-            let v = if owner < n { g.corner(k, t_th) } else { g.edge(k, t_th) };
+            let (t, k) = ((it / 3) as usize, (it % 3) as usize);
+            let v = if owner < n { [geo.cx[t][k], geo.cy[t][k]] } else { geo.edge(t, k, t_th) };
             a[0] += v[0];
             a[1] += v[1];
         }
         for &code in &net.wall_sweep[net.wall_sweep_start[w] as usize..net.wall_sweep_start[w + 1] as usize] {
-            let it = net.sweep_item[(code / 8) as usize];
-            let (s, wb) = geo[(it / 3) as usize].sweep((it % 3) as usize, t_th);
+            let (s, wb) = geo.sweep[(code / 8) as usize];
             let f = if code & 4 == 0 { 1.0 - wb } else { wb };
             if code & 1 != 0 {
                 a[0] += f * s[0];
@@ -1005,23 +1058,22 @@ pub fn update_geometry(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], plate
         }
         a
     };
-    let mut wv: Vec<[f64; 2]> = Vec::new();
     super::map_into(&mut wv, nw, one);
     // forces use the rate vectors too: the fluid's power on the particles then equals
     // -sum (p - p0) dV/dt exactly (the coupling is symmetric and conserves energy); a sweep on
     // an edge between two cells pushes its end particles with the pressure difference across
     // it, which the exchange keeps small
     let par = super::parallel(nw);
-    let wv = &wv;
+    let wvs = &wv[..];
     crate::chunks::map(par, crate::chunks::FLUID, (&mut net.wall_ax[..], &mut net.wall_ay[..]), |q, (ax, ay)| {
         for (t, (ax, ay)) in ax.iter_mut().zip(ay.iter_mut()).enumerate() {
-            [*ax, *ay] = wv[q * crate::chunks::FLUID + t];
+            [*ax, *ay] = wvs[q * crate::chunks::FLUID + t];
         }
     });
     let cell_wall = &net.cell_wall;
     crate::chunks::map(par, crate::chunks::FLUID, (&mut net.wall_rx[..], &mut net.wall_ry[..]), |q, (rx, ry)| {
         for (t, (rx, ry)) in rx.iter_mut().zip(ry.iter_mut()).enumerate() {
-            [*rx, *ry] = wv[cell_wall[q * crate::chunks::FLUID + t] as usize];
+            [*rx, *ry] = wvs[cell_wall[q * crate::chunks::FLUID + t] as usize];
         }
     });
     // T2T widths: the current gap of the edge, and its conductance (as `set_width`); one
@@ -1045,6 +1097,7 @@ pub fn update_geometry(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], plate
     });
     net.channel_width = width;
     net.channel_conductance = conductance_of;
+    shapes.wall = wv;
     GeometryCheck { collapsed }
 }
 

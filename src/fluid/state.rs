@@ -149,11 +149,22 @@ impl FluidState {
     /// The geometry half of the remesh check: on a check step (`checks_next`) whose network is
     /// not rebuilt anyway, brings the walls, sweeps and T2T widths to the current positions
     /// (x, y, r, plates [bottom y, top y]) and reports collapsed triangles; `None` otherwise.
-    pub fn follow_particles(&mut self, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2], broken_now: u64, fp: &FluidParams) -> Option<network::GeometryCheck> {
+    /// `shapes` is the geometry update's scratch.
+    #[allow(clippy::too_many_arguments)]
+    pub fn follow_particles(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        r: &[f64],
+        plates: [f64; 2],
+        broken_now: u64,
+        fp: &FluidParams,
+        shapes: &mut network::Shapes,
+    ) -> Option<network::GeometryCheck> {
         if self.rebuild_due(x.len(), broken_now, fp) || !self.checks_next(fp) {
             return None;
         }
-        Some(network::update_geometry(&mut self.network, x, y, r, plates))
+        Some(network::update_geometry_with(&mut self.network, x, y, r, plates, shapes))
     }
 
     /// Remesh criterion, a pure function of the state (see `remesh`): the network is rebuilt

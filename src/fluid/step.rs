@@ -64,6 +64,8 @@ pub struct StepScratch {
     g_eff: Vec<f64>,
     /// Scratch of `Coupling::update_apertures`.
     pub apertures: ApertureScratch,
+    /// Scratch of the geometry update (`network::update_geometry_with`).
+    pub shapes: super::network::Shapes,
 }
 
 /// Scratch of `Coupling::update_apertures` (not state; its inverse map is rebuilt whenever

@@ -939,6 +939,8 @@ pub struct Shapes {
     /// Per sweep (`Network::sweep_item` order): its vector [m^2] and the weight of its second
     /// vertex [-] (`Shapes::sweep`).
     sweep: Vec<([f64; 2], f64)>,
+    /// Per wall: its force vector a [m^2].
+    wall: Vec<[f64; 2]>,
 }
 
 /// Triangles per block of the inner loops of `Shapes::compute` (the block's edges stay in L1).
@@ -1028,6 +1030,7 @@ pub fn update_geometry_with(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], 
     let nt = net.tri_vertex.len();
     let t_th = net.thickness;
     shapes.compute(net, x, y, r, plates, t_th);
+    let mut wv = std::mem::take(&mut shapes.wall);
     let geo = &*shapes;
     let collapsed = (0..nt).filter(|&t| !(geo.area[t] > COLLAPSE * net.tri_area0[t].abs())).count();
     let n = net.n_particles;
@@ -1055,26 +1058,24 @@ pub fn update_geometry_with(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], 
         }
         a
     };
+    super::map_into(&mut wv, nw, one);
     // forces use the rate vectors too: the fluid's power on the particles then equals
     // -sum (p - p0) dV/dt exactly (the coupling is symmetric and conserves energy); a sweep on
     // an edge between two cells pushes its end particles with the pressure difference across
     // it, which the exchange keeps small
     let par = super::parallel(nw);
-    let (mut wax, mut way) = (std::mem::take(&mut net.wall_ax), std::mem::take(&mut net.wall_ay));
-    crate::chunks::map(par, crate::chunks::FLUID, (&mut wax[..], &mut way[..]), |q, (ax, ay)| {
+    let wvs = &wv[..];
+    crate::chunks::map(par, crate::chunks::FLUID, (&mut net.wall_ax[..], &mut net.wall_ay[..]), |q, (ax, ay)| {
         for (t, (ax, ay)) in ax.iter_mut().zip(ay.iter_mut()).enumerate() {
-            [*ax, *ay] = one(q * crate::chunks::FLUID + t);
+            [*ax, *ay] = wvs[q * crate::chunks::FLUID + t];
         }
     });
-    let (wx, wy) = (&wax[..], &way[..]);
     let cell_wall = &net.cell_wall;
     crate::chunks::map(par, crate::chunks::FLUID, (&mut net.wall_rx[..], &mut net.wall_ry[..]), |q, (rx, ry)| {
         for (t, (rx, ry)) in rx.iter_mut().zip(ry.iter_mut()).enumerate() {
-            let w = cell_wall[q * crate::chunks::FLUID + t] as usize;
-            (*rx, *ry) = (wx[w], wy[w]);
+            [*rx, *ry] = wvs[cell_wall[q * crate::chunks::FLUID + t] as usize];
         }
     });
-    (net.wall_ax, net.wall_ay) = (wax, way);
     // T2T widths: the current gap of the edge, and its conductance (as `set_width`); one
     // channel per slot, in fixed chunks
     let nch = net.n_channels();
@@ -1096,6 +1097,7 @@ pub fn update_geometry_with(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], 
     });
     net.channel_width = width;
     net.channel_conductance = conductance_of;
+    shapes.wall = wv;
     GeometryCheck { collapsed }
 }
 

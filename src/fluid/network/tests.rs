@@ -101,7 +101,7 @@ fn shapes_are_the_values_of_one_triangle_at_a_time() {
     let p = hex_packing(20e-3, 20e-3, 0.4e-3, 0.125e-3, 0.25e-3, 0.03e-3, 1.05, &[], 11);
     let net = build_network(&p.packing(), &params(&p, PoreModel::Merged)).unwrap();
     let nt = net.tri_vertex.len();
-    assert!(nt > crate::chunks::FLUID && nt % TRI_BLOCK != 0, "{nt} triangles");
+    assert!(nt > crate::chunks::FLUID && !nt.is_multiple_of(TRI_BLOCK), "{nt} triangles");
     // moved particles, one of them onto a neighbour: an edge of zero length
     let mut rng = Rng(4);
     let mut x: Vec<f64> = p.x.iter().map(|&v| v + 1e-6 * (2.0 * rng.f64() - 1.0)).collect();

@@ -208,20 +208,25 @@ impl Coupling {
         s.fluid.follow_particles(&p.x, &p.y, &p.radius, plates, level, &self.fluid, shapes)
     }
 
-    /// Stage `fluid_remesh`: rebuilds the network when the criterion says so, given this step's
-    /// [`Coupling::follow_particles`] outcome. Returns whether it rebuilt, or why it could not.
-    pub fn remesh(&self, s: &mut State, geometry: Option<GeometryCheck>) -> Result<bool, String> {
+    /// Stage `fluid_remesh`, first half: whether the network must be rebuilt (the remesh
+    /// criterion, `FluidState::needs_remesh`), given this step's [`Coupling::follow_particles`]
+    /// outcome.
+    pub fn needs_remesh(&self, s: &State, geometry: Option<GeometryCheck>) -> bool {
         let level = self.broken_level(s);
-        let plates = Coupling::plate_ys(s);
         let (p, c) = (&s.particles, &s.interactions);
         let contacts = Contacts { i: &c.i, j: &c.j, kind: &c.kind, apart: Kind::Candidate as u32 };
-        if !s.fluid.needs_remesh(&p.x, &p.y, &p.radius, &contacts, self.remesh_distance, level, &self.fluid, geometry) {
-            return Ok(false);
-        }
+        s.fluid.needs_remesh(&p.x, &p.y, &p.radius, &contacts, self.remesh_distance, level, &self.fluid, geometry)
+    }
+
+    /// Stage `fluid_remesh`, second half: rebuilds the network from the current packing and
+    /// transfers the fluid content to it, or says why it could not.
+    pub fn rebuild(&self, s: &mut State) -> Result<(), String> {
+        let level = self.broken_level(s);
+        let plates = Coupling::plate_ys(s);
         let net = self.network(s)?;
         let p = &s.particles;
         s.fluid.remesh(net, &p.x, &p.y, &p.radius, plates, level, &self.fluid);
-        Ok(true)
+        Ok(())
     }
 
     /// Stage `fluid_flow`: one coupled flow step with the particles' mid-step velocities.

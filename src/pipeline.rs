@@ -112,6 +112,9 @@ pub fn wave_speed(scene: &Scene) -> f64 {
 #[derive(Clone, Debug, Default)]
 pub struct StageTimers {
     pub seconds: Vec<(Stage, f64)>,
+    /// Of `fluid_remesh`: the seconds spent rebuilding the network (Delaunay, network build,
+    /// content transfer); the rest of that stage is the remesh criterion of every check step.
+    pub rebuild_seconds: f64,
 }
 
 impl StageTimers {
@@ -410,12 +413,14 @@ impl Pipeline {
     /// stops the run as unstable.
     fn fluid_remesh(&mut self, s: &mut State) -> Option<Stop> {
         let geometry = self.scratch.geometry.take();
-        if let Some(c) = &self.coupling
-            && let Err(m) = c.remesh(s, geometry)
-        {
-            return Some(Stop::Unstable(format!("the pore network could not be rebuilt: {m}")));
+        let c = self.coupling.as_ref()?;
+        if !c.needs_remesh(s, geometry) {
+            return None;
         }
-        None
+        let t0 = Instant::now();
+        let rebuilt = c.rebuild(s);
+        self.timers.rebuild_seconds += t0.elapsed().as_secs_f64();
+        rebuilt.err().map(|m| Stop::Unstable(format!("the pore network could not be rebuilt: {m}")))
     }
 
     /// `fluid_flow`: the pore fluid's step (masses, pressures, exchanges).

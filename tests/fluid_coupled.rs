@@ -87,6 +87,10 @@ fn remesh_at_every_step_stays_finite_and_conserves() {
     let (w0, a0) = j.state.fluid.total_mass();
     j.advance(Some(60), |_| {}).unwrap();
     assert!(j.state.fluid.remeshes >= 50, "{} remeshes", j.state.fluid.remeshes);
+    // the rebuilds are timed apart from the criterion, as a part of the fluid_remesh stage
+    let t = &j.pipeline.timers;
+    let stage = t.seconds.iter().find(|e| e.0 == mesofrac::pipeline::Stage::FluidRemesh).map(|e| e.1).unwrap();
+    assert!(t.rebuild_seconds > 0.0 && t.rebuild_seconds <= stage, "rebuilds {} s of a {} s stage", t.rebuild_seconds, stage);
     let (w1, a1) = j.state.fluid.total_mass();
     assert!(((w1 - w0) / w0).abs() < 1e-12 && ((a1 - a0) / a0).abs() < 1e-12);
     j.state.canonicalize().expect("finite");
@@ -110,6 +114,7 @@ fn wet_runs_are_thread_count_invariant_and_replay() {
     let out = d.path().join("t1");
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert!(s["fluid_mass_error"].as_f64().unwrap().abs() < 1e-9);
+    assert!(s["fluid_rebuild_seconds"].as_f64().unwrap() <= s["stage_seconds"]["fluid_remesh"].as_f64().unwrap());
     assert!(s["max_pore_pressure_mpa"].as_f64().unwrap() > 0.1);
     let curve = std::fs::read_to_string(out.join("curve.csv")).unwrap();
     assert!(

@@ -73,6 +73,11 @@ pub struct Summary {
     pub fluid_mass_error: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fluid_remeshes: Option<u64>,
+    /// Wet runs: wall seconds of this process's network rebuilds, the part of
+    /// `stage_seconds.fluid_remesh` that is not the remesh criterion (which runs at every check
+    /// step); not added to the stage total again.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fluid_rebuild_seconds: Option<f64>,
     /// Pressure solver (`cg` or `cholesky`), exchanges (flow solves) and mean CG iterations
     /// per exchange.
     #[serde(skip_serializing_if = "Option::is_none")]

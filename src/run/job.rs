@@ -404,6 +404,7 @@ impl Job {
             mean_pore_pressure_mpa: self.wet().then(|| c.pore_pressure_sum / c.fluid_steps.max(1) as f64 * 1e-6),
             fluid_mass_error: self.wet().then(|| self.state.fluid.mass_error(c.fluid_mass0)),
             fluid_remeshes: self.wet().then_some(self.state.fluid.remeshes),
+            fluid_rebuild_seconds: self.wet().then_some(self.pipeline.timers.rebuild_seconds),
             pressure_solver: self.pipeline.coupling.as_ref().map(|c| c.fluid.solver.name().to_string()),
             fluid_exchanges: self.wet().then_some(self.state.fluid.exchanges),
             mean_solver_iterations: self.wet().then(|| self.state.fluid.solver_iterations as f64 / self.state.fluid.exchanges.max(1) as f64),

@@ -64,24 +64,6 @@ fn explicit(
     next: &mut Vec<f64>,
 ) -> Option<f64> {
     let nc = net.n_cells();
-    let loss = |c: usize| -> f64 {
-        if fixed[c] || m[c] <= 0.0 {
-            return 0.0;
-        }
-        let mut out = 0.0;
-        for (k, o) in cells.of_cell(c) {
-            // a select, not a branch: which side is upwind is a coin toss per channel; adding
-            // +0.0 to a sum of non-negative terms leaves it unchanged
-            let q = g[k] * (p[c] - p[o]);
-            out += if p[c] > p[o] { q } else { 0.0 };
-        }
-        h * out / (mu * v_eff[c])
-    };
-    // max is exact and order independent
-    let worst = chunks::map(super::parallel(nc), chunks::FLUID, 0..nc, |_, cells| cells.map(loss).fold(0.0, f64::max)).into_iter().fold(0.0, f64::max);
-    if !(worst <= EXPLICIT_LIMIT) {
-        return None;
-    }
     let ms: &[f64] = m;
     let flux = |k: usize, a: usize, b: usize| -> f64 {
         // mass carried from a to b over h (negative when b is upwind); the upwind cell is a
@@ -90,17 +72,39 @@ fn explicit(
         let up = if dp > 0.0 { a } else { b };
         h * g[k] * dp * ms[up] / (mu * v_eff[up])
     };
-    let new = |c: usize| -> f64 {
+    // One pass over each cell's channels gives both its loss fraction h sum_out g dp / (mu V)
+    // (0 for a fixed or empty cell) and its new mass m - sum of its fluxes; the new masses are
+    // kept only when no cell loses more than the limit.
+    let cell = |c: usize| -> (f64, f64) {
         if fixed[c] {
-            return ms[c];
+            return (0.0, ms[c]);
         }
-        let mut s = ms[c];
+        let (mut out, mut s) = (0.0, ms[c]);
         for (k, o) in cells.of_cell(c) {
+            // a select, not a branch: which side is upwind is a coin toss per channel; adding
+            // +0.0 to a sum of non-negative terms leaves it unchanged
+            let q = g[k] * (p[c] - p[o]);
+            out += if p[c] > p[o] { q } else { 0.0 };
             s -= flux(k, c, o);
         }
-        s
+        (if ms[c] <= 0.0 { 0.0 } else { h * out / (mu * v_eff[c]) }, s)
     };
-    super::map_into(next, nc, new);
+    next.resize(nc, 0.0);
+    // max is exact and order independent
+    let worst = chunks::map(super::parallel(nc), chunks::FLUID, &mut next[..nc], |q, out| {
+        let mut w = 0.0f64;
+        for (e, o) in out.iter_mut().enumerate() {
+            let (loss, s) = cell(q * chunks::FLUID + e);
+            *o = s;
+            w = w.max(loss);
+        }
+        w
+    })
+    .into_iter()
+    .fold(0.0, f64::max);
+    if !(worst <= EXPLICIT_LIMIT) {
+        return None;
+    }
     // what the fixed cells gave (their content does not change)
     let mut inflow = 0.0;
     for c in (0..nc).filter(|&c| fixed[c]) {

@@ -58,7 +58,10 @@ impl LinearSolver {
 }
 
 /// sum_i a_i b_i over fixed chunks of `chunks::FLUID` rows (each summed serially in index
-/// order), the chunk sums added in chunk order: the same bits on any thread count.
+/// order), the chunk sums added in chunk order: the same bits on any thread count. The
+/// solver's own loops fuse their sums into the passes they make (the same order); the tests
+/// compare against this one.
+#[cfg(test)]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     chunks::sum(super::parallel(a.len()), chunks::FLUID, (a, b), |_, (x, y)| [serial_dot(x, y)])[0]
 }
@@ -634,30 +637,35 @@ impl SpdSolver {
         let SpdRows { vals, diag, blocks, .. } = a;
         let blocks = blocks.filter(|b| !b.is_empty());
         let w = &mut self.work;
-        super::map_into(&mut w.dinv, n, |i| 1.0 / diag[i]);
         if let Some(bk) = blocks {
             bk.factor(diag, vals, &mut w.fac);
         }
-        for v in [&mut w.r, &mut w.z, &mut w.p, &mut w.ap] {
+        for v in [&mut w.dinv, &mut w.r, &mut w.z, &mut w.p, &mut w.ap] {
             v.resize(n, 0.0);
         }
-        let (dinv, fac, r, z, pdir, ap, yb) = (&w.dinv[..], &w.fac[..], &mut w.r[..], &mut w.z[..], &mut w.p[..], &mut w.ap[..], &mut w.block_y);
+        let (fac, r, z, pdir, ap, yb) = (&w.fac[..], &mut w.r[..], &mut w.z[..], &mut w.p[..], &mut w.ap[..], &mut w.block_y);
         let par = super::parallel(n);
         const C: usize = chunks::FLUID;
         // Every loop below runs over the fixed chunks of C rows on the chunk's own slices (so
         // the sums stay in registers), each chunk's sums in row order, added in chunk order.
-        // r = b - A x, z = r / d, p = z; sums r.z and r.r
+        // dinv = 1 / d; r = b - A x, z = r / d, p = z; sums r.z, r.r and b.b (as `dot`)
         let xs: &[f64] = x;
-        let [mut rz, rr] = chunks::sum(par, C, (&mut *r, &mut *z), |k, (rc, zc)| {
+        let [mut rz, rr, bb] = chunks::sum(par, C, (&mut w.dinv[..], &mut *r, &mut *z), |k, (dc, rc, zc)| {
             let r0 = k * C;
+            let bc = &b[r0..r0 + rc.len()];
+            for (di, &d) in dc.iter_mut().zip(&diag[r0..r0 + rc.len()]) {
+                *di = 1.0 / d;
+            }
             product_rows(&a, xs, r0, rc);
-            residual_rows(&b[r0..r0 + rc.len()], &dinv[r0..r0 + rc.len()], rc, zc)
+            let [rz, rr] = residual_rows(bc, dc, rc, zc);
+            [rz, rr, serial_dot(bc, bc)]
         });
+        let dinv = &w.dinv[..];
         if let Some(bk) = blocks {
             rz = bk.apply(fac, r, z, yb);
         }
         pdir.copy_from_slice(z);
-        let bn = dot(b, b).sqrt();
+        let bn = bb.sqrt();
         let target = if bn > 0.0 { tol * bn } else { 0.0 };
         let mut it = 0;
         let mut rn = rr.sqrt();

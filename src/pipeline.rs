@@ -176,6 +176,10 @@ pub struct Pipeline {
     pub coupling: Option<Coupling>,
     /// What the last fluid step did.
     pub last_fluid: Option<StepInfo>,
+    /// Keep every particle's force of each step in [`Pipeline::particle_forces`] (for checks
+    /// and diagnostics). Off by default: only the clump members' are needed, and the dry step
+    /// was 7-9 % faster without the three per-particle stores (docs/performance.md).
+    pub keep_particle_forces: bool,
     /// Steps [first, end) (step counter before the step) whose stages and parallel chunks
     /// are recorded as spans (`crate::spans`, for `run --profile`); None = no recording.
     pub trace_window: Option<(u64, u64)>,
@@ -203,6 +207,7 @@ impl Pipeline {
             last_breaks: 0,
             coupling: None,
             last_fluid: None,
+            keep_particle_forces: false,
             trace_window: None,
             scratch: Scratch::default(),
         }
@@ -232,7 +237,8 @@ impl Pipeline {
         &self.scratch.normal
     }
 
-    /// Per-particle forces of the last step.
+    /// Per-particle forces of the last step: every particle's when `keep_particle_forces` was
+    /// set for that step, otherwise only the clump members' (see [`ParticleForces`]).
     pub fn particle_forces(&self) -> &ParticleForces {
         &self.scratch.forces
     }
@@ -374,7 +380,7 @@ impl Pipeline {
             plate_young: self.law.plate_young,
             external: sc.fluid_forces.as_ref().map(|f| gather::External { fx: &f.fx, fy: &f.fy }),
         };
-        let t = integrate::integrate(&mut s.particles, &mut sc.bodies, &inp, &mut sc.forces, dt, self.params.damping);
+        let t = integrate::integrate(&mut s.particles, &mut sc.bodies, &inp, &mut sc.forces, self.keep_particle_forces, dt, self.params.damping);
         sc.plate_forces = t.plates;
         if let Some(ff) = &sc.fluid_forces {
             let (top, bottom) = Coupling::plate_forces(ff);

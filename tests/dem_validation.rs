@@ -199,6 +199,7 @@ fn hex_lattice_modulus() {
         s.particles.vy[k] = -v;
     }
     let mut pipe = free_pipeline(&mortar_scene(0.7));
+    pipe.keep_particle_forces = true;
     for _ in 0..ramp {
         pipe.step(&mut s);
     }

@@ -13,7 +13,9 @@ use super::collide::{Adjacency, SIDE_J};
 use super::contacts::PairForce;
 use crate::state::Phase;
 
-/// Forces acting on every particle in this step.
+/// Forces acting on the particles in this step: the clump members' always (the clumps stage
+/// sums them), every particle's only when asked for (`integrate`'s `keep_all`); the other
+/// slots hold whatever an earlier step left.
 #[derive(Clone, Debug, Default)]
 pub struct ParticleForces {
     /// [N]
@@ -56,10 +58,11 @@ pub struct ForceInputs<'a> {
 }
 
 /// Force and torque on particle q (contacts in CSR order, then plates, then external), and its
-/// contribution to the plate totals. `phase` is the particle's stored phase code
-/// (`Particles::phase`, decoded by [`Phase::of_code`]).
+/// contribution to the plate totals. `phase` gives the particle's stored phase code
+/// (`Particles::phase`, decoded by [`Phase::of_code`]); it is read only when the particle
+/// touches a plate, so the pass over the particles does not stream the phase array.
 #[inline(always)]
-pub fn particle_force(q: usize, y: f64, r: f64, phase: u32, inp: &ForceInputs<'_>) -> ([f64; 3], PlateForces) {
+pub fn particle_force(q: usize, y: f64, r: f64, phase: impl Fn() -> u32, inp: &ForceInputs<'_>) -> ([f64; 3], PlateForces) {
     let (mut sx, mut sy, mut st) = (0.0, 0.0, 0.0);
     for &e in inp.adj.of(q) {
         let c = &inp.pair[(e & !SIDE_J) as usize];
@@ -72,16 +75,18 @@ pub fn particle_force(q: usize, y: f64, r: f64, phase: u32, inp: &ForceInputs<'_
     }
     let mut pf = PlateForces::default();
     if let Some((top, bottom)) = inp.plates {
-        let kw = super::law::plate_stiffness(inp.plate_young[Phase::of_code(phase).index()], r);
+        let kw = || super::law::plate_stiffness(inp.plate_young[Phase::of_code(phase()).index()], r);
         let o_top = y + r - top;
         if o_top > 0.0 {
-            sy -= kw * o_top;
-            pf.top = kw * o_top;
+            let k = kw();
+            sy -= k * o_top;
+            pf.top = k * o_top;
         }
         let o_bot = bottom - (y - r);
         if o_bot > 0.0 {
-            sy += kw * o_bot;
-            pf.bottom = kw * o_bot;
+            let k = kw();
+            sy += k * o_bot;
+            pf.bottom = k * o_bot;
         }
     }
     if let Some(ext) = &inp.external {

@@ -37,12 +37,15 @@ pub struct PassTotals {
     pub plates: PlateForces,
 }
 
-/// One pass over the particles: gathers each particle's force (kept in `f` for clumps and
-/// outputs), then damps and advances the free ones (state and kinematics pack alike); free
-/// velocity components below `TINY_VELOCITY` become zero (`super::flush_tiny`).
-pub fn integrate(p: &mut Particles, bodies: &mut [Body], inp: &ForceInputs<'_>, f: &mut ParticleForces, dt: f64, alpha: f64) -> PassTotals {
+/// One pass over the particles: gathers each particle's force (kept in `f` for the clump
+/// members, which the clumps stage moves, and for every particle when `keep_all`), then damps
+/// and advances the free ones (state and kinematics pack alike); free velocity components
+/// below `TINY_VELOCITY` become zero (`super::flush_tiny`). The pass reads the radius from the
+/// pack (the same bits as `Particles::radius`).
+#[allow(clippy::too_many_arguments)]
+pub fn integrate(p: &mut Particles, bodies: &mut [Body], inp: &ForceInputs<'_>, f: &mut ParticleForces, keep_all: bool, dt: f64, alpha: f64) -> PassTotals {
     f.resize(p.len());
-    let (mass, inertia, fixity, clump, phase, radius) = (&p.mass, &p.inertia, &p.fixity, &p.clump, &p.phase, &p.radius);
+    let (mass, inertia, fixity, clump, phase) = (&p.mass, &p.inertia, &p.fixity, &p.clump, &p.phase);
     let (x_ref, y_ref) = (&p.x_ref, &p.y_ref);
     let slots = (
         &mut p.x[..],
@@ -64,15 +67,18 @@ pub fn integrate(p: &mut Particles, bodies: &mut [Body], inp: &ForceInputs<'_>, 
         let (y, th, vx, vy, w, bd) = (&mut y[..m], &mut th[..m], &mut vx[..m], &mut vy[..m], &mut w[..m], &mut bd[..m]);
         let (ffx, ffy, ftq) = (&mut ffx[..m], &mut ffy[..m], &mut ftq[..m]);
         let (mass, inertia, fixity, clump) = (&mass[base..base + m], &inertia[base..base + m], &fixity[base..base + m], &clump[base..base + m]);
-        let (phase, radius, x_ref, y_ref) = (&phase[base..base + m], &radius[base..base + m], &x_ref[base..base + m], &y_ref[base..base + m]);
+        let (phase, x_ref, y_ref) = (&phase[base..base + m], &x_ref[base..base + m], &y_ref[base..base + m]);
         let mut t = PassTotals::default();
         for l in 0..m {
             let q = base + l;
-            let (force, pf) = particle_force(q, y[l], radius[l], phase[l], inp);
+            let (force, pf) = particle_force(q, y[l], bd[l].r, || phase[l], inp);
             t.plates.top += pf.top;
             t.plates.bottom += pf.bottom;
-            (ffx[l], ffy[l], ftq[l]) = (force[0], force[1], force[2]);
-            if clump[l] != NO_CLUMP {
+            let member = clump[l] != NO_CLUMP;
+            if keep_all || member {
+                (ffx[l], ffy[l], ftq[l]) = (force[0], force[1], force[2]);
+            }
+            if member {
                 continue;
             }
             let fixed = fixity[l];

@@ -164,14 +164,21 @@ impl FluidState {
         let e = fp.eos;
         let one = |k: usize, (v, mw, ma, p, cav): (&mut [f64], &mut [f64], &mut [f64], &mut [f64], &mut [u32])| -> Partial {
             let mut s = [0.0, 0.0, f64::NEG_INFINITY, 0.0, 0.0];
+            // the walls move first, over the whole chunk: the closure loop below then runs
+            // without a call per cell (each cell's arithmetic is the same either way)
+            if let Some((vx, vy, pv, dt)) = motion {
+                for (q, v) in v.iter_mut().enumerate() {
+                    let c = k * chunks::FLUID + q;
+                    if kind[c] != RESERVOIR {
+                        *v += dt * forces::cell_rate(net, c, vx, vy, pv);
+                    }
+                }
+            }
             for q in 0..v.len() {
                 let c = k * chunks::FLUID + q;
                 if kind[c] == RESERVOIR {
                     p[q] = e.p0;
                     continue;
-                }
-                if let Some((vx, vy, pv, dt)) = motion {
-                    v[q] += dt * forces::cell_rate(net, c, vx, vy, pv);
                 }
                 let veff = v[q].max(floor[c]);
                 if kind[c] == DRAINED {

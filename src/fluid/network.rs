@@ -767,7 +767,7 @@ fn reservoir_volumes(net: &mut Network, npore: usize) {
 fn walls(net: &mut Network, m: &Mesh, sweep_cell: &[u32]) {
     let n = m.n_particles;
     // (owner, cell, kind 0 = force member / 1 = sweep share, code)
-    let mut items: Vec<(u32, u32, u32, u32)> = Vec::new();
+    let mut items: Vec<(u32, u32, u32, u32)> = Vec::with_capacity(3 * net.tri_vertex.len() + 4 * net.sweep_item.len());
     for (k, v) in net.tri_vertex.iter().enumerate() {
         let c = net.tri_cell[k];
         for e in 0..3 {
@@ -799,8 +799,14 @@ fn walls(net: &mut Network, m: &Mesh, sweep_cell: &[u32]) {
     let items = counting_sort(items, nown, |e| e.0 as usize);
     let items = sort_runs_by(items, |e| e.0, |e| e.1);
     let mut start = vec![0u32; nown + 1];
-    net.wall_member_start = vec![0];
-    net.wall_sweep_start = vec![0];
+    // capacities: at most one wall per item
+    net.wall_member_start = Vec::with_capacity(items.len() + 1);
+    net.wall_member_start.push(0);
+    net.wall_sweep_start = Vec::with_capacity(items.len() + 1);
+    net.wall_sweep_start.push(0);
+    for v in [&mut net.wall_owner, &mut net.wall_cell, &mut net.wall_member, &mut net.wall_sweep] {
+        v.reserve(items.len());
+    }
     let mut k = 0;
     while k < items.len() {
         let (o, c) = (items[k].0, items[k].1);
@@ -882,18 +888,6 @@ fn edges(net: &mut Network, m: &Mesh) {
     net.edge_gap0 = e.iter().map(|x| x.2).collect();
 }
 
-/// Stable counting sort of `items` by `key(item)` in 0..nkeys.
-fn counting_sort<T: Copy>(items: Vec<T>, nkeys: usize, key: impl Fn(&T) -> usize) -> Vec<T> {
-    let mut fill = crate::csr::starts(nkeys, items.iter().map(&key));
-    let mut out: Vec<Option<T>> = vec![None; items.len()];
-    for it in items {
-        let k = key(&it);
-        out[fill[k] as usize] = Some(it);
-        fill[k] += 1;
-    }
-    out.into_iter().map(|o| o.expect("counting sort fills every slot")).collect()
-}
-
 /// Within each run of equal `run(item)`, a stable sort by `key(item)`.
 fn sort_runs_by<T: Copy, R: PartialEq, K: Ord>(mut items: Vec<T>, run: impl Fn(&T) -> R, key: impl Fn(&T) -> K) -> Vec<T> {
     let mut a = 0;
@@ -906,6 +900,23 @@ fn sort_runs_by<T: Copy, R: PartialEq, K: Ord>(mut items: Vec<T>, run: impl Fn(&
         a = b;
     }
     items
+}
+
+/// Stable counting sort of `items` by `key(item)` in 0..nkeys.
+fn counting_sort<T: Copy>(items: Vec<T>, nkeys: usize, key: impl Fn(&T) -> usize) -> Vec<T> {
+    let Some(&first) = items.first() else {
+        return items;
+    };
+    let mut fill = crate::csr::starts(nkeys, items.iter().map(&key));
+    // every slot is written exactly once (the starts count the keys), so the placeholder
+    // `first` never survives
+    let mut out = vec![first; items.len()];
+    for it in items {
+        let k = key(&it);
+        out[fill[k] as usize] = it;
+        fill[k] += 1;
+    }
+    out
 }
 
 /// Outcome of a geometry update.

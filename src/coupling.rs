@@ -200,7 +200,7 @@ impl Coupling {
 
     /// Stage `fluid_geometry`: on check steps the network's walls follow the particles to
     /// their current positions (the flow's geometry between rebuilds, and the first half of
-    /// the remesh check); the outcome goes to [`Coupling::remesh`].
+    /// the remesh check); the outcome goes to [`Coupling::needs_remesh`].
     pub fn follow_particles(&self, s: &mut State, shapes: &mut Shapes) -> Option<GeometryCheck> {
         let level = self.broken_level(s);
         let plates = Coupling::plate_ys(s);

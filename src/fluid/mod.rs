@@ -97,6 +97,24 @@ pub(crate) fn parallel(n: usize) -> bool {
     n >= PAR_MIN && rayon::current_num_threads() > 1
 }
 
+/// `(a[i], b[i]) = f(i)` for i in 0..n: [`map_into`] for two outputs made in one pass (each
+/// vector resized to n, its allocation reused), in fixed chunks, in parallel when
+/// `parallel(n)`. Each item is computed alone, so the results do not depend on it.
+pub(crate) fn map_pair_into<A, B, F>(a: &mut Vec<A>, b: &mut Vec<B>, n: usize, f: F)
+where
+    A: Send + Clone + Default,
+    B: Send + Clone + Default,
+    F: Fn(usize) -> (A, B) + Sync,
+{
+    a.resize(n, A::default());
+    b.resize(n, B::default());
+    crate::chunks::map(parallel(n), crate::chunks::FLUID, (&mut a[..], &mut b[..]), |k, (ac, bc)| {
+        for (i, (x, y)) in ac.iter_mut().zip(bc.iter_mut()).enumerate() {
+            (*x, *y) = f(k * crate::chunks::FLUID + i);
+        }
+    });
+}
+
 /// `out = (0..n).map(f).collect()` into an existing vector (its allocation is reused), in
 /// parallel (ordered) when `parallel(n)`.
 pub(crate) fn map_into<T: Send, F: Fn(usize) -> T + Sync + Send>(out: &mut Vec<T>, n: usize, f: F) {

@@ -888,20 +888,6 @@ fn edges(net: &mut Network, m: &Mesh) {
     net.edge_gap0 = e.iter().map(|x| x.2).collect();
 }
 
-/// Within each run of equal `run(item)`, a stable sort by `key(item)`.
-fn sort_runs_by<T: Copy, R: PartialEq, K: Ord>(mut items: Vec<T>, run: impl Fn(&T) -> R, key: impl Fn(&T) -> K) -> Vec<T> {
-    let mut a = 0;
-    while a < items.len() {
-        let mut b = a + 1;
-        while b < items.len() && run(&items[b]) == run(&items[a]) {
-            b += 1;
-        }
-        items[a..b].sort_by_key(|e| key(e));
-        a = b;
-    }
-    items
-}
-
 /// Stable counting sort of `items` by `key(item)` in 0..nkeys.
 fn counting_sort<T: Copy>(items: Vec<T>, nkeys: usize, key: impl Fn(&T) -> usize) -> Vec<T> {
     let Some(&first) = items.first() else {
@@ -917,6 +903,20 @@ fn counting_sort<T: Copy>(items: Vec<T>, nkeys: usize, key: impl Fn(&T) -> usize
         fill[k] += 1;
     }
     out
+}
+
+/// Within each run of equal `run(item)`, a stable sort by `key(item)`.
+fn sort_runs_by<T: Copy, R: PartialEq, K: Ord>(mut items: Vec<T>, run: impl Fn(&T) -> R, key: impl Fn(&T) -> K) -> Vec<T> {
+    let mut a = 0;
+    while a < items.len() {
+        let mut b = a + 1;
+        while b < items.len() && run(&items[b]) == run(&items[a]) {
+            b += 1;
+        }
+        items[a..b].sort_by_key(|e| key(e));
+        a = b;
+    }
+    items
 }
 
 /// Outcome of a geometry update.

@@ -227,15 +227,10 @@ impl FluidState {
         let e: Eos = fp.eos;
         let (volume, floor, wm, am, p) = (&self.volume, &self.volume_floor, &self.water_mass, &self.air_mass, &self.pressure);
         // per cell in one pass: V_eff, and [c V_eff / h, lambda]
-        w.veff.resize(nc, 0.0);
-        w.coef.resize(nc, [0.0; 2]);
-        chunks::map(super::parallel(nc), chunks::FLUID, (&mut w.veff[..], &mut w.coef[..]), |q, (ve, co)| {
-            for (i, (ve, co)) in ve.iter_mut().zip(co.iter_mut()).enumerate() {
-                let c = q * chunks::FLUID + i;
-                let v = volume[c].max(floor[c]);
-                let (aw, aa) = e.fractions(wm[c], am[c], v, p[c]);
-                (*ve, *co) = (v, [e.compressibility(aw, p[c]) * v / h, aw.max(0.0) / fp.mu_w + aa.max(0.0) / fp.mu_a]);
-            }
+        super::map_pair_into(&mut w.veff, &mut w.coef, nc, |c| {
+            let v = volume[c].max(floor[c]);
+            let (aw, aa) = e.fractions(wm[c], am[c], v, p[c]);
+            (v, [e.compressibility(aw, p[c]) * v / h, aw.max(0.0) / fp.mu_w + aa.max(0.0) / fp.mu_a])
         });
         if fp.channel_loss > 0.0 {
             inertial_conductances(net, &e, fp.channel_loss, &w.coef, wm, am, &w.veff, p, &mut w.g_eff);
@@ -250,14 +245,12 @@ impl FluidState {
         let info = w.solver.solve_rows(a, &sys.b, &mut w.x, fp.solver);
         let (uid, x) = (&st.uid, &w.x);
         // per cell in one pass: the new pressure, and its change (the next solve's start)
-        w.pn.resize(nc, 0.0);
-        self.dp_warm.resize(nc, 0.0);
-        chunks::map(super::parallel(nc), chunks::FLUID, (&mut w.pn[..], &mut self.dp_warm[..]), |q, (pn, dw)| {
-            for (i, (pn, dw)) in pn.iter_mut().zip(dw.iter_mut()).enumerate() {
-                let c = q * chunks::FLUID + i;
-                (*pn, *dw) = if uid[c] != u32::MAX { (p[c] + x[uid[c] as usize], x[uid[c] as usize]) } else { (e.p0, 0.0) };
-            }
-        });
+        super::map_pair_into(
+            &mut w.pn,
+            &mut self.dp_warm,
+            nc,
+            |c| if uid[c] != u32::MAX { (p[c] + x[uid[c] as usize], x[uid[c] as usize]) } else { (e.p0, 0.0) },
+        );
         let pn = &w.pn;
         let veff = &w.veff;
         let inflow = {

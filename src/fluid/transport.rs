@@ -91,7 +91,7 @@ fn explicit(
     };
     next.resize(nc, 0.0);
     // max is exact and order independent
-    let worst = chunks::map(super::parallel(nc), chunks::FLUID, &mut next[..nc], |q, out| {
+    let worst = chunks::map(super::parallel(nc), chunks::FLUID, &mut next[..], |q, out| {
         let mut w = 0.0f64;
         for (e, o) in out.iter_mut().enumerate() {
             let (loss, s) = cell(q * chunks::FLUID + e);

@@ -187,7 +187,7 @@ pub struct AccuracyArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Knobs and optional ladders, e.g. `dt_safety=0.3:0.9,pore_model` (default: all:
-    /// dt_safety, density_scaling, resolution, pore_model, flow_interval,
+    /// dt_safety, density_scaling, adaptive_dt_gain, resolution, pore_model, flow_interval,
     /// pressure_tolerance, pressure_solver, remesh_distance; dry scenes skip the fluid ones).
     #[arg(long)]
     pub knobs: Option<String>,
@@ -540,6 +540,9 @@ fn report_run(s: &crate::output::summary::Summary, out: &Path, quiet: bool) -> R
     if let Some(w) = crate::output::inertia::warning(s.density_scaling, s.stress_imbalance_pre_peak) {
         warnln!("mesofrac: warning: {w}");
     }
+    if let Some(w) = crate::output::inertia::added_mass_warning(s.adaptive_dt_gain, s.added_mass_fraction) {
+        warnln!("mesofrac: warning: {w}");
+    }
     if quiet {
         return Ok(());
     }
@@ -594,6 +597,10 @@ fn check(path: &Path, max_particles: u64) -> Result<i32> {
         state.interactions.len() - state.interactions.intact_bonds()
     );
     outln!("dt = {:.3e} s; at most {} steps to max_strain {}; thickness {:.3e} m", c.dt, steps_max, scene.loading.max_strain, state.thickness);
+    if scene.numerics.adaptive_dt_gain > 1.0 {
+        let (added, n) = crate::specimen::added_mass(&scene, &state.particles);
+        outln!("adaptive density scaling: dt gain {}, {n} particles made heavier, particle mass +{:.2} %", scene.numerics.adaptive_dt_gain, 100.0 * added);
+    }
     outln!("numerics: {}", scene.numerics.describe());
     for w in scene.warnings() {
         outln!("warning: {w}");

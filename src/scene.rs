@@ -572,6 +572,16 @@ pub struct Numerics {
     /// physical time (right for drainage against loading; the fluid has no inertia in the model); a
     /// wet scaled run warns. See docs/accuracy.md.
     pub density_scaling: f64,
+    /// [-] [1, 4]: adaptive (per-particle) density scaling, as the target gain g of the stable
+    /// time step: every particle whose own bound sqrt(m_i / K_i) lies below g times the smallest
+    /// one is made heavier (mass and moment of inertia by the same factor) until it reaches it,
+    /// so dt grows by g while only the particles that limited it gain mass. Unlike
+    /// `density_scaling` it is no similarity: the run stays at the physical loading rate, with
+    /// the inertia of a specimen whose mass grew by `summary.json`'s `added_mass_fraction` (on
+    /// the reference specimen 1.2 % of the mass for g = 1.5, 11 % for g = 2), concentrated in
+    /// its smallest and stiffest particles. Applied after `density_scaling`; 1 = off; needs the
+    /// estimated step (`dt` = 0). See docs/accuracy.md, section 3.
+    pub adaptive_dt_gain: f64,
     /// [-] (0, 1]: dt = safety x min_i sqrt(m_i / K_i).
     pub dt_safety: f64,
     /// [s] [0, 1]: fixed time step overriding the estimate; 0 = use the estimate.
@@ -620,6 +630,13 @@ impl Numerics {
         range("numerics.dt_safety", n.dt_safety, 1e-6, 1.0, "a factor in (0, 1]")?;
         range("numerics.density_scaling", n.density_scaling, 1.0, 1e8, "a factor in [1, 1e8] (1 = physical masses)")?;
         range("numerics.dt", n.dt, 0.0, 1.0, "a step >= 0 s (0 = estimate)")?;
+        range("numerics.adaptive_dt_gain", n.adaptive_dt_gain, 1.0, 4.0, "a gain of the stable time step in [1, 4] (1 = off)")?;
+        if n.adaptive_dt_gain > 1.0 && n.dt > 0.0 {
+            return Err(Error::input(format!(
+                "numerics.adaptive_dt_gain = {} with numerics.dt = {:e} s: the gain applies to the estimated time step; give one of the two",
+                n.adaptive_dt_gain, n.dt
+            )));
+        }
         range("numerics.damping", n.damping, 0.0, 0.99, "a coefficient in [0, 1)")?;
         range("numerics.remesh_distance", n.remesh_distance, 1e-6, 10.0, "a fraction of radius_min in (0, 10]")?;
         range("numerics.verlet_skin", n.verlet_skin, 1e-3, 2.0, "a fraction of radius_min in (0, 2]")?;
@@ -641,6 +658,7 @@ impl Default for Numerics {
         Numerics {
             preset: Preset::Standard,
             density_scaling: 1.0,
+            adaptive_dt_gain: 1.0,
             dt_safety: p.dt_safety,
             dt: 0.0,
             damping: 0.05,
@@ -683,11 +701,12 @@ impl Numerics {
     /// One line with the resolved values (what `mesofrac check` prints).
     pub fn describe(&self) -> String {
         format!(
-            "preset {}: dt_safety {}, dt {}, density_scaling {}, damping {}, flow_interval {}, pressure_solver {}, pressure_tolerance {:e}, remesh_distance {}, remesh_check_interval {}, remesh_every {}, verlet_skin {}",
+            "preset {}: dt_safety {}, dt {}, density_scaling {}, adaptive_dt_gain {}, damping {}, flow_interval {}, pressure_solver {}, pressure_tolerance {:e}, remesh_distance {}, remesh_check_interval {}, remesh_every {}, verlet_skin {}",
             self.preset.name(),
             self.dt_safety,
             if self.dt > 0.0 { format!("{:e} s (fixed)", self.dt) } else { "estimated".into() },
             self.density_scaling,
+            self.adaptive_dt_gain,
             self.damping,
             self.flow_interval,
             self.pressure_solver.name(),
@@ -900,6 +919,10 @@ mod tests {
         assert!(e.to_string().contains("preset"), "{e}");
         let e = Scene::parse("[numerics]\ndensity_scaling = 0.5\n", "t").unwrap_err();
         assert!(e.to_string().contains("numerics.density_scaling"), "{e}");
+        for bad in ["adaptive_dt_gain = 0.5", "adaptive_dt_gain = 5", "adaptive_dt_gain = 1.5\ndt = 1e-9"] {
+            let e = Scene::parse(&format!("[numerics]\n{bad}\n"), "t").unwrap_err();
+            assert!(e.to_string().contains("numerics.adaptive_dt_gain") && e.exit_code() == 2, "{bad}: {e}");
+        }
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! `mesofrac accuracy`, density scaling and the presets: the ladder on a small specimen, the
-//! exact similarity of a density-scaled run, the resolution knob's fixed mesostructure, bad
-//! knob input.
+//! exact similarity of a density-scaled run, adaptive (per-particle) scaling at the physical
+//! rate, the resolution knob's fixed mesostructure, bad knob input.
 
 mod common;
 use common::*;
@@ -196,4 +196,63 @@ fn bad_knob_names_and_values_exit_2_naming_them() {
     let o = mesofrac(&["accuracy", "--scaling", "--out", out.to_str().unwrap(), "--sizes", "5000,x"]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("--sizes"), "{}", stderr(&o));
+}
+
+/// (strain, stress MPa) of a run's curve.csv, the rows up to the peak step.
+fn pre_peak_curve(run: &Path, peak_step: u64) -> Vec<(f64, f64)> {
+    let text = std::fs::read_to_string(run.join("curve.csv")).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |k: &str| head.iter().position(|h| *h == k).unwrap();
+    let (step, strain, stress) = (col("step"), col("strain"), col("stress_mpa"));
+    lines
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|c| c[step].parse::<u64>().unwrap() <= peak_step)
+        .map(|c| (c[strain].parse().unwrap(), c[stress].parse().unwrap()))
+        .collect()
+}
+
+/// Adaptive density scaling keeps the physical loading rate: on the small specimen at 100 1/s,
+/// gain 1.5 runs at 1.5 times the step and adds a little mass (reported in summary.json and by
+/// `check`); its stress-strain curve up to 70 % of the peak follows the unscaled run at the
+/// same step (dt_safety x 1.5, measured RMS 0.7 % of the peak), while uniform scaling with the
+/// same gain (s = 2.25, the unscaled run at 150 1/s) does not (13 %). A gain that adds more
+/// than the limit warns.
+#[test]
+fn adaptive_scaling_keeps_the_rate_and_reports_the_added_mass() {
+    let tmp = tempfile::tempdir().unwrap();
+    let safety = 1.5 * mesofrac::presets::STANDARD.dt_safety;
+    let (u, _) = run_summary(tmp.path(), "u", &small(100.0, &format!("[numerics]\ndt_safety = {safety}\n")));
+    let gained = small(100.0, "[numerics]\nadaptive_dt_gain = 1.5\n");
+    let (a, warn) = run_summary(tmp.path(), "a", &gained);
+    let (s, _) = run_summary(tmp.path(), "s", &small(100.0, &format!("[numerics]\ndt_safety = {safety}\ndensity_scaling = 2.25\n")));
+    let f = |s: &serde_json::Value, k: &str| s[k].as_f64().unwrap_or_else(|| panic!("{k}: {}", s[k]));
+    assert!((f(&a, "dt") / f(&u, "dt") - 1.0).abs() < 1e-12, "{} {}", f(&a, "dt"), f(&u, "dt"));
+    let added = f(&a, "added_mass_fraction");
+    assert!(added > 0.0 && added < mesofrac::output::inertia::ADDED_MASS_LIMIT, "{added}");
+    assert!(a["particles_scaled"].as_u64().unwrap() > 0 && u.get("added_mass_fraction").is_none());
+    assert!(!warn.contains("adaptive_dt_gain"), "{warn}");
+    // RMS difference of a run's stress from the unscaled one's, at the unscaled rows' strains up
+    // to 70 % of the peak, over the peak
+    let cu = pre_peak_curve(&tmp.path().join("u"), f(&u, "steps") as u64);
+    let peak = f(&u, "strength_mpa");
+    let rows: Vec<(f64, f64)> = cu.iter().copied().skip(1).take_while(|r| r.1 < 0.7 * peak).collect();
+    assert!(rows.len() > 10, "{} rows", rows.len());
+    let rms = |name: &str, run: &serde_json::Value| {
+        let c = pre_peak_curve(&tmp.path().join(name), f(run, "steps") as u64);
+        let at = |e: f64| {
+            let k = c.iter().position(|r| r.0 >= e).unwrap();
+            let (p, q) = (c[k - 1], c[k]);
+            p.1 + (q.1 - p.1) * (e - p.0) / (q.0 - p.0)
+        };
+        (rows.iter().map(|r| (at(r.0) - r.1).powi(2)).sum::<f64>() / rows.len() as f64).sqrt() / peak
+    };
+    let (ra, rs) = (rms("a", &a), rms("s", &s));
+    assert!(ra < 0.015, "adaptive: RMS difference {ra} of the peak");
+    assert!(rs > 0.05, "uniform: RMS difference {rs} of the peak");
+    let scene = write_scene(tmp.path(), "a.toml", &gained);
+    let o = mesofrac(&["check", scene.to_str().unwrap()]);
+    assert!(stdout(&o).contains("adaptive density scaling: dt gain 1.5,"), "{}", stdout(&o));
+    let (_, warn) = run_summary(tmp.path(), "a3", &small(100.0, "[numerics]\nadaptive_dt_gain = 3\n"));
+    assert!(warn.contains("numerics.adaptive_dt_gain = 3 made the particles"), "{warn}");
 }

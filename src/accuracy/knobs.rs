@@ -12,6 +12,7 @@ use crate::scene::{FluidModel, PoreModel, PressureSolver, Scene};
 pub enum Knob {
     DtSafety,
     DensityScaling,
+    AdaptiveDtGain,
     Resolution,
     PoreModel,
     FlowInterval,
@@ -22,9 +23,10 @@ pub enum Knob {
 
 impl Knob {
     /// Every knob, in the order of the tables.
-    pub const ALL: [Knob; 8] = [
+    pub const ALL: [Knob; 9] = [
         Knob::DtSafety,
         Knob::DensityScaling,
+        Knob::AdaptiveDtGain,
         Knob::Resolution,
         Knob::PoreModel,
         Knob::FlowInterval,
@@ -37,6 +39,7 @@ impl Knob {
         match self {
             Knob::DtSafety => "dt_safety",
             Knob::DensityScaling => "density_scaling",
+            Knob::AdaptiveDtGain => "adaptive_dt_gain",
             Knob::Resolution => "resolution",
             Knob::PoreModel => "pore_model",
             Knob::FlowInterval => "flow_interval",
@@ -52,7 +55,7 @@ impl Knob {
 
     /// Knobs of the pore fluid (skipped on dry scenes).
     pub fn fluid(self) -> bool {
-        !matches!(self, Knob::DtSafety | Knob::DensityScaling | Knob::Resolution)
+        !matches!(self, Knob::DtSafety | Knob::DensityScaling | Knob::AdaptiveDtGain | Knob::Resolution)
     }
 
     /// The scene key the knob sets, and what it means.
@@ -60,6 +63,7 @@ impl Knob {
         match self {
             Knob::DtSafety => "numerics.dt_safety, in (0, 1]",
             Knob::DensityScaling => "numerics.density_scaling, in [1, 1e8]",
+            Knob::AdaptiveDtGain => "numerics.adaptive_dt_gain, in [1, 4]",
             Knob::Resolution => "factor on specimen.radius_min and radius_max (and a given thickness), same pores and aggregates, > 0",
             Knob::PoreModel => "fluid.pore_model: merged | triangle",
             Knob::FlowInterval => "numerics.flow_interval, an integer in [1, 1000]",
@@ -74,6 +78,7 @@ impl Knob {
         match self {
             Knob::DtSafety => &["0.1", "0.3", "0.5", "0.7", "0.9"],
             Knob::DensityScaling => &["10", "100", "1000", "10000"],
+            Knob::AdaptiveDtGain => &["1.25", "1.5", "2", "3"],
             Knob::Resolution => &["0.5", "2"],
             Knob::PoreModel => &["merged", "triangle"],
             Knob::FlowInterval => &["2", "5", "10", "20"],
@@ -117,6 +122,7 @@ impl Knob {
         match self {
             Knob::DtSafety => n.dt_safety = num()?,
             Knob::DensityScaling => n.density_scaling = num()?,
+            Knob::AdaptiveDtGain => n.adaptive_dt_gain = num()?,
             Knob::Resolution => {
                 let f = num()?;
                 let s = &mut scene.specimen;
@@ -222,6 +228,6 @@ mod tests {
         }
         let dry = Scene::default();
         let all = plan(None, &dry).unwrap();
-        assert_eq!(all.iter().map(|p| p.0).collect::<Vec<_>>(), vec![Knob::DtSafety, Knob::DensityScaling, Knob::Resolution]);
+        assert_eq!(all.iter().map(|p| p.0).collect::<Vec<_>>(), vec![Knob::DtSafety, Knob::DensityScaling, Knob::AdaptiveDtGain, Knob::Resolution]);
     }
 }

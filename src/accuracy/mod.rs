@@ -76,14 +76,16 @@ pub struct Case {
     pub runs: Vec<(String, String)>,
 }
 
-/// The reference setting of a scene: the "reference" preset, physical masses, the estimated
-/// step; curve rows every 10 steps (the modulus is read from them); no pictures, hashes or
-/// snapshots beyond the final state; paths made absolute. Outputs do not change the physics.
+/// The reference setting of a scene: the "reference" preset, physical masses (no density
+/// scaling of either kind), the estimated step; curve rows every 10 steps (the modulus is read
+/// from them); no pictures, hashes or snapshots beyond the final state; paths made absolute.
+/// Outputs do not change the physics.
 pub fn reference_scene(base: &Scene) -> Scene {
     let mut s = base.clone();
     s.numerics.preset = Preset::Reference;
     s.numerics.apply_preset(&[]);
     s.numerics.density_scaling = 1.0;
+    s.numerics.adaptive_dt_gain = 1.0;
     s.numerics.dt = 0.0;
     s.numerics.debug_perturb_step = 0;
     s.output.every = s.output.every.min(10);

@@ -69,6 +69,25 @@ pub fn warning(s: f64, imbalance: Option<f64>) -> Option<String> {
     })
 }
 
+/// Limit of the mass that adaptive density scaling (`numerics.adaptive_dt_gain`) may add, as a
+/// fraction of the particles' mass, before a run warns [-]. Adaptive scaling keeps the physical
+/// loading rate (it is no similarity), so the imbalance says nothing about it; what it changes is
+/// the specimen's inertia, by the added fraction (docs/accuracy.md, section 3).
+pub const ADDED_MASS_LIMIT: f64 = 0.02;
+
+/// The stderr warning for a run whose adaptive density scaling (gain `gain`) added more than
+/// [`ADDED_MASS_LIMIT`] of the particle mass.
+pub fn added_mass_warning(gain: f64, added: Option<f64>) -> Option<String> {
+    let a = added?;
+    (gain > 1.0 && a > ADDED_MASS_LIMIT).then(|| {
+        format!(
+            "numerics.adaptive_dt_gain = {gain} made the particles {:.1} % heavier in all (limit {:.0} %): the specimen's inertia changed by that much, which moves f_c where inertia carries part of it (dynamic rates); lower the gain",
+            100.0 * a,
+            100.0 * ADDED_MASS_LIMIT
+        )
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -54,6 +54,14 @@ pub struct Summary {
     pub damage: super::damage::Damage,
     /// `numerics.density_scaling` of the run [-].
     pub density_scaling: f64,
+    /// `numerics.adaptive_dt_gain` of the run [-] (1 = off).
+    pub adaptive_dt_gain: f64,
+    /// Adaptive density scaling: the mass it added over the particles' mass without it [-], and
+    /// how many particles it made heavier. Absent when the gain is 1.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub added_mass_fraction: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub particles_scaled: Option<u64>,
     /// Inertial measure (`output::inertia`): mean |sigma_top - sigma_bottom| / mean sigma over
     /// the pre-peak rows from half the peak stress on [-]; a density-scaled run above
     /// `IMBALANCE_LIMIT` warns. Absent when the curve gives no such rows.

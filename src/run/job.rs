@@ -360,6 +360,7 @@ impl Job {
         let (cap_cells, cap_rows) = self.pressure_cap_counts();
         // no peak without dynamic balance, so no pre-peak window either
         let inertia = if balanced { crate::output::inertia::measure(&self.curve, c.peak_stress * 1e-6, c.peak_step) } else { None };
+        let scaled = (self.scene.numerics.adaptive_dt_gain > 1.0).then(|| crate::specimen::added_mass(&self.scene, &self.state.particles));
         Summary {
             name: self.scene.name.clone(),
             strength_mpa: balanced.then_some(c.peak_stress * 1e-6),
@@ -397,6 +398,9 @@ impl Job {
             interaction_evaluations: BondClass::ALL.iter().map(|&k| (k.name().to_string(), c.evaluations(k))).collect(),
             damage: crate::output::damage::analyse(&self.state, &self.pipeline.params.loading),
             density_scaling: self.scene.numerics.density_scaling,
+            adaptive_dt_gain: self.scene.numerics.adaptive_dt_gain,
+            added_mass_fraction: scaled.map(|a| a.0),
+            particles_scaled: scaled.map(|a| a.1),
             stress_imbalance_pre_peak: inertia.map(|m| m.imbalance),
             kinetic_to_work_pre_peak: inertia.map(|m| m.kinetic_to_work_pre_peak),
             kinetic_to_work_at_peak: inertia.map(|m| m.kinetic_to_work_at_peak),

@@ -303,6 +303,24 @@ pub struct PackReport {
     pub aggregate_particle_area_fraction: f64,
 }
 
+/// What adaptive density scaling (`numerics.adaptive_dt_gain`) added to the particles `p` of a
+/// run of `scene`: (added mass / the mass without it [-], particles made heavier), against the
+/// masses [`initial_state`] gives them before the scaling. Particles never change radius or
+/// mass after the start, so this holds for any state of the run.
+pub fn added_mass(scene: &Scene, p: &crate::state::Particles) -> (f64, u64) {
+    let rho = scene.particle_density();
+    let (mut base, mut added, mut n) = (0.0, 0.0, 0);
+    for (&r, &m) in p.radius.iter().zip(&p.mass) {
+        let m0 = crate::state::particles::sphere_mass(r, rho);
+        base += m0;
+        if m != m0 {
+            added += m - m0;
+            n += 1;
+        }
+    }
+    (if base > 0.0 { added / base } else { 0.0 }, n)
+}
+
 /// Relative tolerance on "touching" for bond creation: the packing places disks tangent to
 /// round-off, so d <= factor (r_i + r_j) (1 + BOND_TOLERANCE) is bonded.
 pub const BOND_TOLERANCE: f64 = 1e-9;
@@ -319,11 +337,12 @@ pub fn initial_state(scene: &Scene, sp: &Mesostructure) -> Result<State> {
         p.push(sp.x[k], sp.y[k], sp.r[k], law.density, Phase::from_u32(sp.phase[k]), sp.aggregate[k]);
     }
     let mut state = State { thickness: scene.thickness(), ..Default::default() };
+    let mut clump_ids: Vec<u32> = Vec::new();
     if scene.aggregate.model == AggregateModel::Rigid {
-        let mut ids: Vec<u32> = sp.aggregate.iter().cloned().filter(|&a| a > 0).collect();
-        ids.sort_unstable();
-        ids.dedup();
-        state.clumps = clumps::build(&mut p, &ids);
+        clump_ids = sp.aggregate.iter().cloned().filter(|&a| a > 0).collect();
+        clump_ids.sort_unstable();
+        clump_ids.dedup();
+        state.clumps = clumps::build(&mut p, &clump_ids);
     }
     let factor = scene.specimen.interaction_factor;
     let rmax = sp.r.iter().cloned().fold(0.0, f64::max);
@@ -355,6 +374,14 @@ pub fn initial_state(scene: &Scene, sp: &Mesostructure) -> Result<State> {
     state.width = right - left;
     state.particles = p;
     state.interactions = bonds;
+    let gain = scene.numerics.adaptive_dt_gain;
+    if gain > 1.0 && scene.numerics.dt == 0.0 {
+        timestep::scale_slow_particles(&mut state, &law, gain);
+        if !clump_ids.is_empty() {
+            // the clumps' masses, centres and inertias from the new member masses
+            state.clumps = clumps::build(&mut state.particles, &clump_ids);
+        }
+    }
     state.counters.dt = if scene.numerics.dt > 0.0 { scene.numerics.dt } else { scene.numerics.dt_safety * timestep::stable_step(&state, &law) };
     Ok(state)
 }

@@ -86,7 +86,7 @@ impl Particles {
 
     /// Appends a particle at rest; mass and inertia from radius and density (3D sphere).
     pub fn push(&mut self, x: f64, y: f64, r: f64, density: f64, phase: Phase, aggregate: u32) {
-        let m = 4.0 / 3.0 * std::f64::consts::PI * r * r * r * density;
+        let m = sphere_mass(r, density);
         self.x.push(x);
         self.y.push(y);
         self.theta.push(0.0);
@@ -105,4 +105,10 @@ impl Particles {
         self.x0.push(x);
         self.y0.push(y);
     }
+}
+
+/// Mass of a sphere of radius `r` [m] and density `density` [kg/m^3] [kg]: every particle's mass
+/// before adaptive density scaling.
+pub fn sphere_mass(r: f64, density: f64) -> f64 {
+    4.0 / 3.0 * std::f64::consts::PI * r * r * r * density
 }

@@ -67,38 +67,24 @@ pub fn stable_step(state: &State, law: &ContactLaw) -> f64 {
     })
 }
 
-/// What adaptive density scaling did.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct AdaptiveScaling {
-    /// Particles made heavier.
-    pub scaled: usize,
-    /// Mass added / the total particle mass before [-].
-    pub added_mass_fraction: f64,
-}
-
 /// Adaptive density scaling with time-step gain `gain` (>= 1): with T = gain times the smallest
 /// bound sqrt(m_j / K_j) ([`stable_step`]'s stiffness), every particle with sqrt(m_i / K_i) < T
 /// gets mass and moment of inertia multiplied by K_i T^2 / m_i; the others keep theirs bit for
-/// bit. The caller rebuilds rigid clumps from the new member masses. Nothing happens when no
-/// particle touches anything.
-pub fn scale_slow_particles(state: &mut State, law: &ContactLaw, gain: f64) -> AdaptiveScaling {
+/// bit. The caller rebuilds rigid clumps from the new member masses; what was added is read back
+/// from the masses (`specimen::added_mass`). Nothing happens when no particle touches anything.
+pub fn scale_slow_particles(state: &mut State, law: &ContactLaw, gain: f64) {
     let k = particle_stiffness(state, law);
     let p = &mut state.particles;
-    let Some(tmin) = smallest_bound(&p.mass, &k) else { return AdaptiveScaling::default() };
+    let Some(tmin) = smallest_bound(&p.mass, &k) else { return };
     let t = gain * tmin;
-    let total: f64 = p.mass.iter().sum();
-    let (mut added, mut scaled) = (0.0, 0);
     for q in 0..p.len() {
         let need = k[q] * t * t;
         if k[q] > 0.0 && need > p.mass[q] {
             let f = need / p.mass[q];
-            added += need - p.mass[q];
             p.mass[q] *= f;
             p.inertia[q] *= f;
-            scaled += 1;
         }
     }
-    AdaptiveScaling { scaled, added_mass_fraction: if total > 0.0 { added / total } else { 0.0 } }
 }
 
 #[cfg(test)]

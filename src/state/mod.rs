@@ -145,23 +145,71 @@ pub struct State {
     pub width: f64,
 }
 
+/// Values per piece of [`State::canonicalize`] (64 KiB of f64).
+const CANON_PIECE: usize = 8192;
+
+/// States with fewer float values than this are canonicalised on the calling thread.
+const CANON_PAR_MIN: usize = 1 << 16;
+
+/// Turns every -0.0 of `v` into 0.0 (other values keep their bits) and returns the index of
+/// its first non-finite value. Blocks of 64 values are first tested for either case with
+/// bit operations (no branch per value); only a block that has one is rewritten.
+fn canonical_piece(v: &mut [f64]) -> Option<usize> {
+    const NEG_ZERO: u64 = 1 << 63;
+    const EXP: u64 = 0x7ff << 52;
+    let mut first = None;
+    for (b, block) in v.chunks_mut(64).enumerate() {
+        let odd = block.iter().fold(false, |a, x| {
+            let bits = x.to_bits();
+            a | (bits == NEG_ZERO) | (bits & EXP == EXP)
+        });
+        if !odd {
+            continue;
+        }
+        for (k, x) in block.iter_mut().enumerate() {
+            if !x.is_finite() && first.is_none() {
+                first = Some(b * 64 + k);
+            }
+            *x += 0.0;
+        }
+    }
+    first
+}
+
 impl State {
     /// Canonicalises `-0.0` to `0.0` in every float array (x + 0.0 does exactly that) and
-    /// reports the first non-finite value as an error naming the field and index.
+    /// reports the first non-finite value (in field order, then index order) as an error
+    /// naming the field and index.
+    ///
+    /// It runs before every hash, so it is built to cost a read of the state and no more: the
+    /// arrays are cut into pieces of `CANON_PIECE` values, checked in parallel (each piece on
+    /// its own; the result is the same on any thread count), and a piece is only written when
+    /// it holds a -0.0 or a non-finite value, found with branch-free bit tests the compiler
+    /// vectorises. An untouched piece leaves its cache lines clean.
     pub fn canonicalize(&mut self) -> Result<(), String> {
-        let mut bad: Option<String> = None;
+        use rayon::prelude::*;
+        let mut fields: Vec<(&'static str, &mut [f64])> = Vec::new();
         self.visit_mut(&mut |name, v| {
             if let FieldMut::F64(v) = v {
-                for (k, x) in v.iter_mut().enumerate() {
-                    if !x.is_finite() && bad.is_none() {
-                        bad = Some(format!("{name}[{k}] = {x}"));
-                    }
-                    *x += 0.0;
-                }
+                fields.push((name, v));
             }
         });
+        let total: usize = fields.iter().map(|f| f.1.len()).sum();
+        // (field, offset of the piece in it, the piece)
+        let mut pieces: Vec<(usize, usize, &mut [f64])> = Vec::with_capacity(total / CANON_PIECE + fields.len());
+        for (q, (_, v)) in fields.iter_mut().enumerate() {
+            for (k, piece) in v.chunks_mut(CANON_PIECE).enumerate() {
+                pieces.push((q, k * CANON_PIECE, piece));
+            }
+        }
+        let check = |(q, at, piece): &mut (usize, usize, &mut [f64])| canonical_piece(piece).map(|k| (*q, *at + k));
+        let bad = if total >= CANON_PAR_MIN {
+            pieces.par_iter_mut().map(check).collect::<Vec<_>>().into_iter().flatten().next()
+        } else {
+            pieces.iter_mut().filter_map(check).next()
+        };
         match bad {
-            Some(b) => Err(format!("non-finite value in state: {b}")),
+            Some((q, k)) => Err(format!("non-finite value in state: {}[{k}] = {}", fields[q].0, fields[q].1[k])),
             None => Ok(()),
         }
     }
@@ -169,19 +217,19 @@ impl State {
     /// Visits every field of the state with its name (`particles.x`, `interactions.shear_force`,
     /// ...); scalars are visited as one-element arrays. The one list of fields that diff,
     /// canonicalisation and stage hashes share.
-    pub fn visit_mut(&mut self, f: &mut dyn FnMut(&str, FieldMut<'_>)) {
-        self.visit_particles(f);
-        self.visit_interactions(f);
-        self.visit_broken_bonds(f);
-        self.visit_plates(f);
-        self.visit_clumps(f);
-        self.visit_fluid(f);
-        self.visit_counters(f);
+    pub fn visit_mut<'s>(&'s mut self, f: &mut dyn FnMut(&'static str, FieldMut<'s>)) {
+        let State { particles, interactions, broken_bonds, plates, clumps, fluid, counters, thickness, width } = self;
+        Self::visit_particles(particles, f);
+        Self::visit_interactions(interactions, f);
+        Self::visit_broken_bonds(broken_bonds, f);
+        Self::visit_plates(plates, f);
+        Self::visit_clumps(clumps, f);
+        Self::visit_fluid(fluid, f);
+        Self::visit_counters(counters, thickness, width, f);
     }
 
     /// The `particles` part of [`State::visit_mut`], in its order.
-    fn visit_particles(&mut self, f: &mut dyn FnMut(&str, FieldMut<'_>)) {
-        let p = &mut self.particles;
+    fn visit_particles<'s>(p: &'s mut Particles, f: &mut dyn FnMut(&'static str, FieldMut<'s>)) {
         f("particles.x", F64(&mut p.x));
         f("particles.y", F64(&mut p.y));
         f("particles.theta", F64(&mut p.theta));
@@ -202,8 +250,7 @@ impl State {
     }
 
     /// The `interactions` part of [`State::visit_mut`], in its order.
-    fn visit_interactions(&mut self, f: &mut dyn FnMut(&str, FieldMut<'_>)) {
-        let c = &mut self.interactions;
+    fn visit_interactions<'s>(c: &'s mut Interactions, f: &mut dyn FnMut(&'static str, FieldMut<'s>)) {
         f("interactions.i", U32(&mut c.i));
         f("interactions.j", U32(&mut c.j));
         f("interactions.kind", U32(&mut c.kind));
@@ -217,8 +264,7 @@ impl State {
     }
 
     /// The `broken_bonds` part of [`State::visit_mut`], in its order.
-    fn visit_broken_bonds(&mut self, f: &mut dyn FnMut(&str, FieldMut<'_>)) {
-        let b = &mut self.broken_bonds;
+    fn visit_broken_bonds<'s>(b: &'s mut BrokenBonds, f: &mut dyn FnMut(&'static str, FieldMut<'s>)) {
         f("broken_bonds.i", U32(&mut b.i));
         f("broken_bonds.j", U32(&mut b.j));
         f("broken_bonds.class", U32(&mut b.class));
@@ -227,8 +273,7 @@ impl State {
     }
 
     /// The `plates` part of [`State::visit_mut`], in its order.
-    fn visit_plates(&mut self, f: &mut dyn FnMut(&str, FieldMut<'_>)) {
-        let pl = &mut self.plates;
+    fn visit_plates<'s>(pl: &'s mut Plates, f: &mut dyn FnMut(&'static str, FieldMut<'s>)) {
         f("plates.top_y", F64(std::slice::from_mut(&mut pl.top_y)));
         f("plates.bottom_y", F64(std::slice::from_mut(&mut pl.bottom_y)));
         f("plates.top_y0", F64(std::slice::from_mut(&mut pl.top_y0)));
@@ -238,8 +283,7 @@ impl State {
     }
 
     /// The `clumps` part of [`State::visit_mut`], in its order.
-    fn visit_clumps(&mut self, f: &mut dyn FnMut(&str, FieldMut<'_>)) {
-        let k = &mut self.clumps;
+    fn visit_clumps<'s>(k: &'s mut Clumps, f: &mut dyn FnMut(&'static str, FieldMut<'s>)) {
         f("clumps.x", F64(&mut k.x));
         f("clumps.y", F64(&mut k.y));
         f("clumps.theta", F64(&mut k.theta));
@@ -255,8 +299,7 @@ impl State {
     }
 
     /// The `fluid` part of [`State::visit_mut`], in its order.
-    fn visit_fluid(&mut self, f: &mut dyn FnMut(&str, FieldMut<'_>)) {
-        let fl = &mut self.fluid;
+    fn visit_fluid<'s>(fl: &'s mut crate::fluid::state::FluidState, f: &mut dyn FnMut(&'static str, FieldMut<'s>)) {
         f("fluid.water_mass", F64(&mut fl.water_mass));
         f("fluid.air_mass", F64(&mut fl.air_mass));
         f("fluid.pressure", F64(&mut fl.pressure));
@@ -323,8 +366,7 @@ impl State {
     }
 
     /// The `counters` part of [`State::visit_mut`], in its order.
-    fn visit_counters(&mut self, f: &mut dyn FnMut(&str, FieldMut<'_>)) {
-        let c = &mut self.counters;
+    fn visit_counters<'s>(c: &'s mut Counters, thickness: &'s mut f64, width: &'s mut f64, f: &mut dyn FnMut(&'static str, FieldMut<'s>)) {
         f("counters.step", U64(std::slice::from_mut(&mut c.step)));
         f("counters.time", F64(std::slice::from_mut(&mut c.time)));
         f("counters.dt", F64(std::slice::from_mut(&mut c.dt)));
@@ -344,8 +386,8 @@ impl State {
         f("counters.pore_pressure_sum", F64(std::slice::from_mut(&mut c.pore_pressure_sum)));
         f("counters.fluid_steps", U64(std::slice::from_mut(&mut c.fluid_steps)));
         f("counters.finished", U32(std::slice::from_mut(&mut c.finished)));
-        f("thickness", F64(std::slice::from_mut(&mut self.thickness)));
-        f("width", F64(std::slice::from_mut(&mut self.width)));
+        f("thickness", F64(std::slice::from_mut(thickness)));
+        f("width", F64(std::slice::from_mut(width)));
     }
 
     /// Checks the internal consistency of a state read from outside (a snapshot): equal array
@@ -503,5 +545,36 @@ mod tests {
         s.particles.vy = vec![0.0, f64::NAN];
         let e = s.canonicalize().unwrap_err();
         assert!(e.contains("particles.vy[1]"), "{e}");
+    }
+
+    /// On a state large enough for the parallel pieces: every -0.0 goes, on any thread count,
+    /// and the error names the first non-finite value in field order (a NaN late in an early
+    /// field wins over one early in a later field), after the whole state was canonicalised.
+    #[test]
+    fn canonicalize_in_pieces_names_the_first_non_finite_value() {
+        let n = 3 * CANON_PIECE + 77;
+        let make = || {
+            let mut s = State::default();
+            s.particles.x = (0..n).map(|k| if k % 1001 == 3 { -0.0 } else { k as f64 }).collect();
+            s.particles.vx = (0..n).map(|k| if k % 4096 == 9 { -0.0 } else { -(k as f64) }).collect();
+            s.interactions.kn = vec![-0.0; n];
+            s
+        };
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut s = make();
+            pool.install(|| s.canonicalize()).unwrap();
+            for v in [&s.particles.x, &s.particles.vx, &s.interactions.kn] {
+                assert!(v.iter().all(|x| x.to_bits() != (-0.0f64).to_bits()));
+            }
+            assert_eq!(s.particles.vx[n - 1], -((n - 1) as f64));
+            let mut s = make();
+            s.particles.x[n - 5] = f64::INFINITY;
+            s.particles.vx[CANON_PIECE + 1] = f64::NAN;
+            s.interactions.kn[2] = f64::NAN;
+            let e = pool.install(|| s.canonicalize()).unwrap_err();
+            assert!(e.contains(&format!("particles.x[{}] = inf", n - 5)), "{e}");
+            assert!(s.interactions.kn[3..].iter().all(|x| x.to_bits() == 0));
+        }
     }
 }

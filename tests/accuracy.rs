@@ -79,8 +79,11 @@ fn ladder_on_a_small_specimen() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
 }
 
-/// Without fracture there is no chaos: the noise floor is round-off, and the time step, from
-/// dt_safety 0.2 to 0.9, moves the stress of an elastic specimen by well under 1 %. (With
+/// Without fracture there is no chaos: the noise floor is the stopping granularity (the noise
+/// case's dt is shorter by a relative `REALIZATION_STEP` = 1e-4, so the run stops on another
+/// step, one strain increment of about 1/700 of the final strain away: measured 0.15 %), and
+/// the time step, from dt_safety 0.2 to 0.9, moves the stress of an elastic specimen by well
+/// under 1 %. (With
 /// fracture the error in f_c is not monotone in dt_safety: chaos dominates; docs/accuracy.md.)
 #[test]
 fn time_step_does_not_bias_an_elastic_response() {
@@ -98,7 +101,7 @@ fn time_step_does_not_bias_an_elastic_response() {
     assert_eq!(rows.len(), 4);
     for (id, r) in &rows[1..] {
         let e = num(r, "err_strength").abs();
-        assert!(e < if id == "noise" { 1e-4 } else { 0.01 }, "{id}: {e}");
+        assert!(e < if id == "noise" { 3e-3 } else { 0.01 }, "{id}: {e}");
     }
 }
 

@@ -7,10 +7,10 @@
 //! The reference setting is the "reference" preset (`crate::presets::REFERENCE`) with physical
 //! masses (density scaling 1) and the estimated time step; outputs are cut to what the study
 //! reads (no pictures, no intermediate hashes or snapshots), which does not change the physics.
-//! Fracture is chaotic: a time step shorter by a relative 1e-9 changes f_c by about as much
+//! Fracture is chaotic: a time step shorter by a relative 1e-4 changes f_c by about as much
 //! as the knobs do. The study shows that noise floor, and `--repeats K` runs every case as K
-//! realizations (realization j has dt_safety x (1 - j 1e-9)) and compares means, so that knob
-//! effects smaller than the scatter of one run can be told from it.
+//! realizations (realization j has dt_safety x (1 - j 1e-4), `REALIZATION_STEP`) and compares
+//! means, so that knob effects smaller than the scatter of one run can be told from it.
 //!
 //! Runs live in `DIR/cases/`: `<run>.toml` (the exact input), `<run>/` (the run directory),
 //! `<run>.case.json` (status, wall time, memory). A run with a record is finished and is not
@@ -51,15 +51,21 @@ pub struct Options {
 }
 
 /// Id of the noise-floor case (with one realization per case): the reference with its time
-/// step shortened by a relative 1e-9. Fracture is chaotic, so this alone moves f_c by as
+/// step shortened by a relative `REALIZATION_STEP`. Fracture is chaotic, so this alone moves f_c by as
 /// much as a real knob does; a knob's error below the noise is not a measured effect of it.
 /// (Moving one coordinate by one ulp is not enough: on the small specimen such a kick was
 /// rounded away and left f_c unchanged, while a 1e-9 change of every step moved it.)
 pub const NOISE: &str = "noise";
 
 /// Relative change of `dt_safety` between two realizations of a case: far below any
-/// discretisation effect, large enough to reach every particle.
-pub const REALIZATION_STEP: f64 = 1e-9;
+/// discretisation effect (eight realizations span 0.07 % of dt; halving dt moves f_c less than
+/// one run scatters, docs/accuracy.md), large enough that the realizations scatter as far as
+/// fracture does. It was 1e-9 until the fluid study of docs/accuracy.md section 2 ("How large
+/// a perturbation a realization needs"): on the 20 mm wet specimen eight 1e-9 realizations
+/// scattered by 1.1 % in f_c and stayed on one branch of the fracture, while harmless setting
+/// changes moved the mean by -6 to +6 %; with 1e-4 they scatter by 4.7 %, as far as the
+/// settings do, and the default's difference to the reference became +1.0 % +- 2.0 %.
+pub const REALIZATION_STEP: f64 = 1e-4;
 
 /// One case of the study: a setting, run as one or more realizations.
 #[derive(Clone, Debug)]
@@ -72,7 +78,7 @@ pub struct Case {
     /// The knob value is the reference's own: the case is the reference.
     pub is_reference: bool,
     /// Realizations (file-system name, exact scene text): realization j has `dt_safety`
-    /// times 1 - j 1e-9, so that chaos averages out of the mean.
+    /// times 1 - j `REALIZATION_STEP`, so that chaos averages out of the mean.
     pub runs: Vec<(String, String)>,
 }
 
@@ -136,7 +142,7 @@ pub fn cases(base: &Scene, plan: &knobs::Plan, repeats: u64) -> Result<Vec<Case>
         out.push(Case {
             id: NOISE.into(),
             knob: None,
-            value: "dt x (1 - 1e-9)".into(),
+            value: format!("dt x (1 - {REALIZATION_STEP:e})"),
             is_reference: false,
             runs: realizations(&reference, NOISE, NOISE, 1, 1)?,
         });

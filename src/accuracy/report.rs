@@ -212,17 +212,19 @@ fn markdown(base: &Scene, rows: &[Row], repeats: u64) -> String {
             .collect();
         let pooled = (rel.iter().sum::<f64>() / rel.len().max(1) as f64).sqrt();
         md.push_str(&format!(
-            "Every case is the mean of {repeats} realizations (realization j has dt_safety x (1 - j 1e-9); fracture is chaotic). Scatter of one run's f_c (standard deviation, pooled over the cases): {:.2} %; the standard error of a difference of two {repeats}-run means is then {:.2} %. Knob errors of that size are not effects of the knob.\n\n",
+            "Every case is the mean of {repeats} realizations (realization j has dt_safety x (1 - j {step:e}); fracture is chaotic). Scatter of one run's f_c (standard deviation, pooled over the cases): {:.2} %; the standard error of a difference of two {repeats}-run means is then {:.2} %. Knob errors of that size are not effects of the knob.\n\n",
             100.0 * pooled,
-            100.0 * pooled * (2.0 / repeats as f64).sqrt()
+            100.0 * pooled * (2.0 / repeats as f64).sqrt(),
+            step = super::REALIZATION_STEP
         ));
     }
     if let Some(n) = rows.iter().find(|r| r.knob == NOISE) {
         md.push_str(&format!(
-            "Noise floor (the reference with dt_safety x (1 - 1e-9); fracture is chaotic): f_c {} %, strain at peak {} %, modulus {} %. Knob errors of that size are not effects of the knob.\n\n",
+            "Noise floor (the reference with dt_safety x (1 - {step:e}); fracture is chaotic): f_c {} %, strain at peak {} %, modulus {} %. Knob errors of that size are not effects of the knob.\n\n",
             pct(n.err_strength),
             pct(n.err_strain_at_peak),
-            pct(n.err_modulus)
+            pct(n.err_modulus),
+            step = super::REALIZATION_STEP
         ));
     }
     md.push_str(&format!(

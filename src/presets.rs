@@ -81,11 +81,14 @@ pub const KEYS: [&str; 5] = ["dt_safety", "flow_interval", "pressure_solver", "p
 
 /// Screening. Dry, measured on the 50 mm reference specimen at 100 1/s (4 realizations per
 /// setting, docs/accuracy.md): dt_safety 0.9 gives f_c 2.4 % below the reference with 4.4 times
-/// fewer steps. The fluid keys stay at the standard values: on the small wet specimen every
-/// fluid knob's coarser values moved f_c by 5-9 % on the calibrated 10 mm wet specimen, within
-/// its realization scatter but not shown to stay within 5 %, so none is cheapened here.
+/// fewer steps. The flow solve runs every 4 steps instead of 2: on the 20 mm wet specimen at
+/// 100 1/s (eight realizations 1e-4 apart in dt per setting) flow_interval 4 gives f_c +1.5 +-
+/// 2.0 % of the reference setting (the standard 2: +1.0 +- 2.0 %) and mean stress and pore
+/// pressure curves within 0.6 and 1.0 % RMS of it up to the peak (docs/accuracy.md, section 2),
+/// for half the exchanges. The other fluid keys stay at the standard values (their coarser
+/// values were not measured with realizations that scatter as far as the fracture does).
 pub const FAST: PresetValues =
-    PresetValues { dt_safety: 0.9, flow_interval: 2, pressure_solver: PressureSolver::Cg, pressure_tolerance: 1e-10, remesh_distance: 0.1 };
+    PresetValues { dt_safety: 0.9, flow_interval: 4, pressure_solver: PressureSolver::Cg, pressure_tolerance: 1e-10, remesh_distance: 0.1 };
 
 /// The default. Measured on the reference specimen at 100 1/s (4 realizations per setting,
 /// docs/accuracy.md): dt_safety 0.3 gives f_c 0.6 +- 1.0 % below the reference, within the

@@ -356,8 +356,11 @@ fn remesh_keeps_cell_pressures_continuous() {
 /// reference setting (flow solve every step, CG to 1e-12, geometry every step), same dt, on the
 /// calibrated 10 mm wet specimen at 100 1/s. Up to 70 % of the reference peak, the RMS
 /// difference of the stress curves stays within 1 % of the peak and that of the mean excess
-/// pore pressure within 2 % of its largest value. Measured: 0.21 % and 0.54 % (largest single
-/// row 1.45 % and 2.6 %); flow_interval = 50 gives 3.8 % and 6.6 % and fails. RMS, not the
+/// pore pressure within 2 % of its largest value. Measured: 0.08 % and 0.08 % (largest single
+/// row 0.86 % and 0.90 %; 0.21 % and 0.54 % before the fluid step's rework); flow_interval = 50
+/// gave 3.8 % and 6.6 % and failed. On the 20 mm and 50 mm specimens, with realizations, the same
+/// comparison is in docs/accuracy.md, section 2 ("The fluid defaults against the reference
+/// setting"). RMS, not the
 /// largest row: the run is chaotic once bonds break (one flipped bit in one particle's x at
 /// step 100 moves single rows by 0.4 % here and by 5 % at 80 % of the peak), so a bond that
 /// breaks a step earlier shows as a short wave of about 1 % that says nothing about accuracy.

@@ -78,6 +78,9 @@ pub struct Structure {
     pub rows: Vec<u32>,
     /// Channels of each cell in channel order, with the other cell of each.
     pub cells: CellChannels,
+    /// Per entry of `cells`: whether its other cell is an unknown (so that the assembly needs
+    /// no look-up of the other cell's `uid`).
+    pub other_unknown: Vec<bool>,
     /// Off-diagonal pattern of the matrix in row order (CSR over unknowns): the unknown
     /// neighbours of each row, in the order of the row's channels.
     pub m_start: Vec<u32>,
@@ -427,6 +430,7 @@ impl Structure {
             }
         }
         self.cells = CellChannels::of(net);
+        self.other_unknown = self.cells.other.iter().map(|&o| self.uid[o as usize] != u32::MAX).collect();
         self.m_start.clear();
         self.m_col.clear();
         self.m_start.push(0);
@@ -453,33 +457,36 @@ pub struct System {
     pub vals: Vec<f64>,
 }
 
-/// Assembles the exchange system: `coef[c]` = [c_c V_c / h (m^3/(Pa s)), lambda_c (1/(Pa s))],
-/// `p` the current pressures (Pa), `g` the channel conductances (m^4, per channel: the
+/// Assembles the exchange system: `coef[c]` = [c_c V_c / h (m^3/(Pa s)), lambda_c (1/(Pa s)),
+/// p_c (Pa, the current pressure)], `g` the channel conductances (m^4, per channel: the
 /// network's cubic-law ones, or those with the channel-inertia correction of
 /// `inertia::forchheimer_factor`). Per row: the channel transmissibilities T = g lambda_upwind
 /// in channel order (diagonal, right-hand side, and the off-diagonal entries of unknown
-/// neighbours in pattern order).
+/// neighbours in pattern order). A neighbour's mobility and pressure sit side by side in
+/// `coef`, one cache line for the two.
 #[inline(never)]
-pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 2]], p: &[f64], sys: &mut System) {
+pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System) {
     let n = st.rows.len();
     sys.diag.resize(n, 0.0);
     sys.b.resize(n, 0.0);
     sys.vals.resize(st.m_col.len(), 0.0);
+    let cc = &st.cells;
     let row = |i: usize, vals: &mut [f64]| -> (f64, f64) {
         let c = st.rows[i] as usize;
-        let (pc, lc) = (p[c], coef[c][1]);
-        let (mut d, mut b) = (coef[c][0], 0.0);
+        let [cv, lc, pc] = coef[c];
+        let (mut d, mut b) = (cv, 0.0);
         let mut q = 0;
-        for (k, o) in st.cells.of_cell(c) {
-            let (po, lo) = (p[o], coef[o][1]);
+        let (e0, e1) = (cc.start[c] as usize, cc.start[c + 1] as usize);
+        for ((&k, &o), &unknown) in cc.channel[e0..e1].iter().zip(&cc.other[e0..e1]).zip(&st.other_unknown[e0..e1]) {
+            let [_, lo, po] = coef[o as usize];
             // upwind mobility as selects, not branches (which side is upwind is a coin toss)
             let tie = 0.5 * (lc + lo);
             let lam = if pc > po { lc } else { tie };
             let lam = if po > pc { lo } else { lam };
-            let t = g[k] * lam;
+            let t = g[k as usize] * lam;
             d += t;
             b -= t * (pc - po);
-            if st.uid[o] != u32::MAX {
+            if unknown {
                 vals[q] = t;
                 q += 1;
             }

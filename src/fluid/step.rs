@@ -55,9 +55,9 @@ pub struct StepScratch {
     /// Per cell: PORE, DRAINED or RESERVOIR; and whether its content is fixed (a reservoir).
     kind: Vec<u8>,
     fixed: Vec<bool>,
-    /// Per cell: V_eff, and [c V_eff / h, lambda].
+    /// Per cell: V_eff, and [c V_eff / h, lambda, p].
     veff: Vec<f64>,
-    coef: Vec<[f64; 2]>,
+    coef: Vec<[f64; 3]>,
     x: Vec<f64>,
     pn: Vec<f64>,
     /// Per channel: the conductance with the inertial correction (`FluidParams::channel_loss`).
@@ -226,18 +226,18 @@ impl FluidState {
         let nc = net.n_cells();
         let e: Eos = fp.eos;
         let (volume, floor, wm, am, p) = (&self.volume, &self.volume_floor, &self.water_mass, &self.air_mass, &self.pressure);
-        // per cell in one pass: V_eff, and [c V_eff / h, lambda]
+        // per cell in one pass: V_eff, and [c V_eff / h, lambda, p]
         super::map_pair_into(&mut w.veff, &mut w.coef, nc, |c| {
             let v = volume[c].max(floor[c]);
             let (aw, aa) = e.fractions(wm[c], am[c], v, p[c]);
-            (v, [e.compressibility(aw, p[c]) * v / h, aw.max(0.0) / fp.mu_w + aa.max(0.0) / fp.mu_a])
+            (v, [e.compressibility(aw, p[c]) * v / h, aw.max(0.0) / fp.mu_w + aa.max(0.0) / fp.mu_a, p[c]])
         });
         if fp.channel_loss > 0.0 {
             inertial_conductances(net, &e, fp.channel_loss, &w.coef, wm, am, &w.veff, p, &mut w.g_eff);
         }
         let g: &[f64] = if fp.channel_loss > 0.0 { &w.g_eff } else { &net.channel_conductance };
         let st = &w.structure;
-        pressure::assemble(g, st, &w.coef, p, &mut w.system);
+        pressure::assemble(g, st, &w.coef, &mut w.system);
         let dw = &self.dp_warm;
         super::map_into(&mut w.x, st.rows.len(), |i| dw[st.rows[i] as usize]);
         let sys = &w.system;
@@ -276,7 +276,7 @@ fn inertial_conductances(
     net: &super::network::Network,
     e: &Eos,
     k: f64,
-    coef: &[[f64; 2]],
+    coef: &[[f64; 3]],
     wm: &[f64],
     am: &[f64],
     veff: &[f64],

@@ -45,11 +45,14 @@ pub struct TransportWork {
     carried: Vec<f64>,
     /// New masses of the explicit update.
     next: Vec<f64>,
+    /// Per cell [p, m, V_eff] of the explicit update.
+    record: Vec<[f64; 3]>,
 }
 
 /// Explicit upwind update of one phase if no cell would lose more than EXPLICIT_LIMIT of it
 /// (see the module header); returns the mass that entered from fixed cells, or None (then use
-/// the implicit sweep).
+/// the implicit sweep). `rec` is scratch: per cell [p, m, V_eff] side by side, so that a
+/// channel's other cell is one load (the arithmetic is that of the three arrays).
 #[allow(clippy::too_many_arguments)]
 fn explicit(
     net: &Network,
@@ -62,15 +65,18 @@ fn explicit(
     mu: f64,
     h: f64,
     next: &mut Vec<f64>,
+    rec: &mut Vec<[f64; 3]>,
 ) -> Option<f64> {
     let nc = net.n_cells();
     let ms: &[f64] = m;
-    let flux = |k: usize, a: usize, b: usize| -> f64 {
+    super::map_into(rec, nc, |c| [p[c], ms[c], v_eff[c]]);
+    let rec: &[[f64; 3]] = rec;
+    let flux = |k: usize, a: [f64; 3], b: [f64; 3]| -> f64 {
         // mass carried from a to b over h (negative when b is upwind); the upwind cell is a
         // select, not a branch (a coin toss per channel); on a tie dp = 0 makes it +-0
-        let dp = p[a] - p[b];
-        let up = if dp > 0.0 { a } else { b };
-        h * g[k] * dp * ms[up] / (mu * v_eff[up])
+        let dp = a[0] - b[0];
+        let (m_up, v_up) = if dp > 0.0 { (a[1], a[2]) } else { (b[1], b[2]) };
+        h * g[k] * dp * m_up / (mu * v_up)
     };
     // One pass over each cell's channels gives both its loss fraction h sum_out g dp / (mu V)
     // (0 for a fixed or empty cell) and its new mass m - sum of its fluxes; the new masses are
@@ -79,15 +85,17 @@ fn explicit(
         if fixed[c] {
             return (0.0, ms[c]);
         }
-        let (mut out, mut s) = (0.0, ms[c]);
+        let rc = rec[c];
+        let (mut out, mut s) = (0.0, rc[1]);
         for (k, o) in cells.of_cell(c) {
+            let ro = rec[o];
             // a select, not a branch: which side is upwind is a coin toss per channel; adding
             // +0.0 to a sum of non-negative terms leaves it unchanged
-            let q = g[k] * (p[c] - p[o]);
-            out += if p[c] > p[o] { q } else { 0.0 };
-            s -= flux(k, c, o);
+            let q = g[k] * (rc[0] - ro[0]);
+            out += if rc[0] > ro[0] { q } else { 0.0 };
+            s -= flux(k, rc, ro);
         }
-        (if ms[c] <= 0.0 { 0.0 } else { h * out / (mu * v_eff[c]) }, s)
+        (if rc[1] <= 0.0 { 0.0 } else { h * out / (mu * rc[2]) }, s)
     };
     next.resize(nc, 0.0);
     // max is exact and order independent
@@ -109,7 +117,7 @@ fn explicit(
     let mut inflow = 0.0;
     for c in (0..nc).filter(|&c| fixed[c]) {
         for (k, o) in cells.of_cell(c) {
-            inflow += flux(k, c, o);
+            inflow += flux(k, rec[c], rec[o]);
         }
     }
     std::mem::swap(m, next);
@@ -199,7 +207,7 @@ pub fn advect(
     for (ph, m) in masses.iter_mut().enumerate() {
         if m.iter().all(|&v| v == 0.0) {
             done[ph] = true; // nothing of this phase anywhere (e.g. no air in a saturated specimen)
-        } else if let Some(q) = explicit(net, g, cells, p, v_eff, fixed, m, mu[ph], h, &mut w.next) {
+        } else if let Some(q) = explicit(net, g, cells, p, v_eff, fixed, m, mu[ph], h, &mut w.next, &mut w.record) {
             inflow[ph] = q;
             done[ph] = true;
         }

@@ -202,12 +202,11 @@ impl State {
                 pieces.push((q, k * CANON_PIECE, piece));
             }
         }
+        // every piece is canonicalised, then the first bad one in piece order is named
         let check = |(q, at, piece): &mut (usize, usize, &mut [f64])| canonical_piece(piece).map(|k| (*q, *at + k));
-        let bad = if total >= CANON_PAR_MIN {
-            pieces.par_iter_mut().map(check).collect::<Vec<_>>().into_iter().flatten().next()
-        } else {
-            pieces.iter_mut().filter_map(check).next()
-        };
+        let found: Vec<Option<(usize, usize)>> =
+            if total >= CANON_PAR_MIN { pieces.par_iter_mut().map(check).collect() } else { pieces.iter_mut().map(check).collect() };
+        let bad = found.into_iter().flatten().next();
         match bad {
             Some((q, k)) => Err(format!("non-finite value in state: {}[{k}] = {}", fields[q].0, fields[q].1[k])),
             None => Ok(()),
@@ -547,12 +546,18 @@ mod tests {
         assert!(e.contains("particles.vy[1]"), "{e}");
     }
 
-    /// On a state large enough for the parallel pieces: every -0.0 goes, on any thread count,
-    /// and the error names the first non-finite value in field order (a NaN late in an early
-    /// field wins over one early in a later field), after the whole state was canonicalised.
+    /// On a state large enough for the parallel pieces and on one small enough for the serial
+    /// loop: every -0.0 goes, on any thread count, and the error names the first non-finite
+    /// value in field order (a NaN late in an early field wins over one early in a later
+    /// field), after the whole state was canonicalised.
     #[test]
     fn canonicalize_in_pieces_names_the_first_non_finite_value() {
-        let n = 3 * CANON_PIECE + 77;
+        for n in [3 * CANON_PIECE + 77, CANON_PIECE + 5] {
+            canonicalize_in_pieces(n);
+        }
+    }
+
+    fn canonicalize_in_pieces(n: usize) {
         let make = || {
             let mut s = State::default();
             s.particles.x = (0..n).map(|k| if k % 1001 == 3 { -0.0 } else { k as f64 }).collect();

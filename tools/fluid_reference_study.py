@@ -25,14 +25,26 @@ def case_text(base, size, keys, dt_safety):
     t = base
     if size:
         t, n = re.subn(r'(?m)^(width|height)\s*=.*$', lambda m: f'{m.group(1)} = {size}', t, count=2)
-        assert n == 2, 'the scene needs width and height in [specimen]'
+        if n != 2:
+            bad('--size: the scene needs width and height in [specimen]')
     lines = [f'dt_safety = {dt_safety!r}'] + [f'{k} = {v}' for k, v in keys]
-    assert '[numerics]' not in t, 'give the scene without a [numerics] table; the cases set it'
+    if '[numerics]' in t:
+        bad('give the scene without a [numerics] table; the cases set it')
     return t.rstrip() + '\n\n[numerics]\n' + '\n'.join(lines) + '\n'
 
 
+def bad(msg):
+    """Refuses bad input as mesofrac does: the message on stderr, exit 2."""
+    print(f'fluid_reference_study: {msg}', file=sys.stderr)
+    sys.exit(2)
+
+
 def parse_keys(s):
-    return [tuple(kv.split('=', 1)) for kv in s.split(',') if kv]
+    keys = [tuple(kv.split('=', 1)) for kv in s.split(',') if kv]
+    for kv in keys:
+        if len(kv) != 2 or not kv[0] or not kv[1]:
+            bad(f'--case: "{"=".join(kv)}" is not key=value')
+    return keys
 
 
 def load(d):
@@ -64,24 +76,30 @@ def main():
     ap.add_argument('--exe', default=os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'target', 'release', 'mesofrac'))
     a = ap.parse_args()
     base = open(a.scene).read()
-    os.makedirs(a.out, exist_ok=True)
     cases = []
+    if a.realizations < 2:
+        bad('--realizations: at least 2 (the table needs a scatter)')
     for c in a.case:
+        if '=' not in c or not c.split('=', 1)[0]:
+            bad(f'--case {c}: give NAME=key=value,... (NAME= for the scene as it is)')
         name, keys = c.split('=', 1)
         cases.append((name, parse_keys(keys)))
+    os.makedirs(a.out, exist_ok=True)
     runs = []
     for name, keys in cases:
         for j in range(a.realizations):
             run = os.path.join(a.out, f'{name}_{j}')
             text = case_text(base, a.size, keys, a.dt_safety * (1 - j * a.step))
             if os.path.exists(run + '.toml') and open(run + '.toml').read() != text:
-                sys.exit(f'{run}.toml holds another setting; use another --out')
+                bad(f'{run}.toml holds another setting; use another --out')
             open(run + '.toml', 'w').write(text)
             runs.append(run)
 
     def one(run):
         if not os.path.exists(os.path.join(run, 'summary.json')):
-            subprocess.run([a.exe, 'run', run + '.toml', '--out', run, '--threads', '1', '--quiet'], check=True)
+            r = subprocess.run([a.exe, 'run', run + '.toml', '--out', run, '--threads', '1', '--quiet'], capture_output=True, text=True)
+            if r.returncode != 0:
+                raise SystemExit(f'fluid_reference_study: {run} failed (exit {r.returncode}): {r.stderr.strip()}')
 
     with ThreadPoolExecutor(a.jobs) as pool:
         list(pool.map(one, runs))

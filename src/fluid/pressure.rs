@@ -88,6 +88,8 @@ pub struct Structure {
     /// Blocks of the preconditioner: unknowns joined by T2T channels (the triangle cells of
     /// one pore, strongly coupled); empty for the merged model (Jacobi).
     pub blocks: Blocks,
+    /// The pattern in the padded layout of the CG products.
+    pub padded: PaddedPattern,
 }
 
 /// Block-Jacobi structure: groups of unknowns solved exactly (dense Cholesky) inside the CG
@@ -445,6 +447,7 @@ impl Structure {
             self.m_start.push(self.m_col.len() as u32);
         }
         self.blocks = Blocks::build(net, &self.uid, &self.m_start, &self.m_col);
+        self.padded = PaddedPattern::of(&self.m_start, &self.m_col);
     }
 }
 
@@ -455,6 +458,8 @@ pub struct System {
     pub diag: Vec<f64>,
     pub b: Vec<f64>,
     pub vals: Vec<f64>,
+    /// `vals` again in the layout of `Structure::padded`.
+    pub padded: PaddedValues,
 }
 
 /// Assembles the exchange system: `coef[c]` = [c_c V_c / h (m^3/(Pa s)), lambda_c (1/(Pa s)),
@@ -470,12 +475,18 @@ pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System) 
     sys.diag.resize(n, 0.0);
     sys.b.resize(n, 0.0);
     sys.vals.resize(st.m_col.len(), 0.0);
+    let pw = st.padded.width;
+    sys.padded.head.resize(n * pw, 0.0);
+    sys.padded.tail.resize(st.padded.tail_col.len(), 0.0);
     let cc = &st.cells;
-    let row = |i: usize, vals: &mut [f64]| -> (f64, f64) {
+    // row i: its diagonal and right-hand side; its entries into `vals` (the CSR row), `head`
+    // (its `pw` slots, +0.0 in the pads) and `tail` (the entries past the first `pw`)
+    let row = |i: usize, vals: &mut [f64], head: &mut [f64], tail: &mut [f64]| -> (f64, f64) {
         let c = st.rows[i] as usize;
         let [cv, lc, pc] = coef[c];
         let (mut d, mut b) = (cv, 0.0);
         let mut q = 0;
+        head.fill(0.0);
         let (e0, e1) = (cc.start[c] as usize, cc.start[c + 1] as usize);
         for ((&k, &o), &unknown) in cc.channel[e0..e1].iter().zip(&cc.other[e0..e1]).zip(&st.other_unknown[e0..e1]) {
             let [_, lo, po] = coef[o as usize];
@@ -488,31 +499,56 @@ pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System) 
             b -= t * (pc - po);
             if unknown {
                 vals[q] = t;
+                if q < pw {
+                    head[q] = t;
+                } else {
+                    tail[q - pw] = t;
+                }
                 q += 1;
             }
         }
         (d, b)
     };
-    // rows in fixed chunks; each chunk writes its rows' entries of `vals`
-    let chunk = |k: usize, (d, b, vals): (&mut [f64], &mut [f64], &mut [f64])| {
-        let base = st.m_start[k * chunks::FLUID] as usize;
-        for q in 0..d.len() {
-            let i = k * chunks::FLUID + q;
+    // rows in fixed chunks; each chunk writes its rows' entries of `vals`, `head` and `tail`
+    let ts = &st.padded.tail_start;
+    let chunk = |k: usize, (d, b, vals, head, tail): (&mut [f64], &mut [f64], &mut [f64], &mut [f64], &mut [f64])| {
+        let (r0, m) = (k * chunks::FLUID, d.len());
+        let (base, tbase) = (st.m_start[r0] as usize, ts[r0] as usize);
+        let (head, ts) = (&mut head[..m * pw], &ts[r0..r0 + m + 1]);
+        for q in 0..m {
+            let i = r0 + q;
             let (s, e) = (st.m_start[i] as usize - base, st.m_start[i + 1] as usize - base);
-            (d[q], b[q]) = row(i, &mut vals[s..e]);
+            let (t0, t1) = (ts[q] as usize - tbase, ts[q + 1] as usize - tbase);
+            (d[q], b[q]) = row(i, &mut vals[s..e], &mut head[q * pw..(q + 1) * pw], &mut tail[t0..t1]);
         }
     };
-    let bounds: Vec<usize> =
-        (0..n.div_ceil(chunks::FLUID)).map(|k| st.m_start[(k * chunks::FLUID).min(n)] as usize).chain(std::iter::once(st.m_col.len())).collect();
-    let mut val_chunks: Vec<&mut [f64]> = Vec::with_capacity(bounds.len());
-    let mut rest: &mut [f64] = &mut sys.vals;
-    for w in bounds.windows(2) {
-        let (head, tail) = rest.split_at_mut(w[1] - w[0]);
-        val_chunks.push(head);
+    let n_chunks = n.div_ceil(chunks::FLUID);
+    let row_at = |k: usize| (k * chunks::FLUID).min(n);
+    let val_chunks = cut_at(&mut sys.vals, n_chunks, |k| st.m_start[row_at(k)] as usize);
+    let tail_chunks = cut_at(&mut sys.padded.tail, n_chunks, |k| ts[row_at(k)] as usize);
+    let pieces: Vec<_> = sys
+        .diag
+        .chunks_mut(chunks::FLUID)
+        .zip(sys.b.chunks_mut(chunks::FLUID))
+        .zip(val_chunks)
+        .zip(sys.padded.head.chunks_mut(chunks::FLUID * pw))
+        .zip(tail_chunks)
+        .map(|((((d, b), v), h), t)| (d, b, v, h, t))
+        .collect();
+    chunks::map_pieces(super::parallel(n), pieces, chunk);
+}
+
+/// `v` cut into `pieces` consecutive slices, piece k from `bound(k)` to `bound(k + 1)`
+/// (`bound(0)` = 0, `bound(pieces)` = v.len()).
+fn cut_at(v: &mut [f64], pieces: usize, bound: impl Fn(usize) -> usize) -> Vec<&mut [f64]> {
+    let mut out = Vec::with_capacity(pieces);
+    let mut rest = v;
+    for k in 0..pieces {
+        let (head, tail) = rest.split_at_mut(bound(k + 1) - bound(k));
+        out.push(head);
         rest = tail;
     }
-    let pieces: Vec<_> = sys.diag.chunks_mut(chunks::FLUID).zip(sys.b.chunks_mut(chunks::FLUID)).zip(val_chunks).map(|((d, b), v)| (d, b, v)).collect();
-    chunks::map_pieces(super::parallel(n), pieces, chunk);
+    out
 }
 
 /// A symmetric positive definite matrix in row form: A_ii = diag[i], A_ij = -vals[p] for the
@@ -525,6 +561,9 @@ pub struct SpdRows<'a> {
     pub diag: &'a [f64],
     /// Blocks of the CG preconditioner (None or empty: Jacobi).
     pub blocks: Option<&'a Blocks>,
+    /// The off-diagonal entries again in the padded layout of the CG products (None: the
+    /// solver lays them out itself).
+    pub padded: Option<Padded<'a>>,
 }
 
 /// What a solve did.
@@ -567,7 +606,7 @@ impl SpdSolver {
         assert!(diag.len() == n && b.len() == n && x.len() == n && offv.len() == off.len());
         let (start, col, src) = crate::csr::symmetric(n, off);
         let vals: Vec<f64> = src.iter().map(|&k| offv[k as usize]).collect();
-        self.solve_rows(SpdRows { start: &start, col: &col, vals: &vals, diag, blocks: None }, b, x, method)
+        self.solve_rows(SpdRows { start: &start, col: &col, vals: &vals, diag, blocks: None, padded: None }, b, x, method)
     }
 
     /// Solve A x = b (see `SpdRows`); `x` holds the start vector on entry (CG) and the
@@ -647,23 +686,38 @@ impl SpdSolver {
         if let Some(bk) = blocks {
             bk.factor(diag, vals, &mut w.fac);
         }
-        for v in [&mut w.dinv, &mut w.r, &mut w.z, &mut w.p, &mut w.ap] {
+        for v in [&mut w.dinv, &mut w.r, &mut w.z, &mut w.ap] {
             v.resize(n, 0.0);
         }
+        let pm = match a.padded {
+            Some(pd) => pd,
+            None => {
+                w.pattern = PaddedPattern::of(a.start, a.col);
+                w.values.fill(&w.pattern, a.start, vals);
+                Padded { pattern: &w.pattern, values: &w.values }
+            }
+        };
+        debug_assert!(pm.pattern.len() == n && pm.values.head.len() == n * pm.pattern.width);
+        let product_rows = product_for(pm.pattern.width);
+        // the search direction has one more slot than rows, +0.0, which the pads of the
+        // padded layout read; it holds the start vector for the first product
+        w.p.resize(n + 1, 0.0);
+        w.p[..n].copy_from_slice(x);
+        w.p[n] = 0.0;
         let (fac, r, z, pdir, ap, yb) = (&w.fac[..], &mut w.r[..], &mut w.z[..], &mut w.p[..], &mut w.ap[..], &mut w.block_y);
         let par = super::parallel(n);
         const C: usize = chunks::FLUID;
         // Every loop below runs over the fixed chunks of C rows on the chunk's own slices (so
         // the sums stay in registers), each chunk's sums in row order, added in chunk order.
         // dinv = 1 / d; r = b - A x, z = r / d, p = z; sums r.z, r.r and b.b (as `dot`)
-        let xs: &[f64] = x;
+        let xs: &[f64] = pdir;
         let [mut rz, rr, bb] = chunks::sum(par, C, (&mut w.dinv[..], &mut *r, &mut *z), |k, (dc, rc, zc)| {
             let r0 = k * C;
             let bc = &b[r0..r0 + rc.len()];
             for (di, &d) in dc.iter_mut().zip(&diag[r0..r0 + rc.len()]) {
                 *di = 1.0 / d;
             }
-            product_rows(&a, xs, r0, rc);
+            product_rows(pm, diag, xs, r0, rc);
             let [rz, rr] = residual_rows(bc, dc, rc, zc);
             [rz, rr, serial_dot(bc, bc)]
         });
@@ -671,7 +725,7 @@ impl SpdSolver {
         if let Some(bk) = blocks {
             rz = bk.apply(fac, r, z, yb);
         }
-        pdir.copy_from_slice(z);
+        pdir[..n].copy_from_slice(z);
         let bn = bb.sqrt();
         let target = if bn > 0.0 { tol * bn } else { 0.0 };
         let mut it = 0;
@@ -681,7 +735,7 @@ impl SpdSolver {
             let ps: &[f64] = pdir;
             let pap = chunks::sum(par, C, &mut *ap, |k, apc| {
                 let r0 = k * C;
-                product_rows(&a, ps, r0, apc);
+                product_rows(pm, diag, ps, r0, apc);
                 [serial_dot(&ps[r0..r0 + apc.len()], apc)]
             })[0];
             if !(pap > 0.0) {
@@ -700,7 +754,7 @@ impl SpdSolver {
             let beta = rz_new / rz;
             rz = rz_new;
             let zs: &[f64] = z;
-            chunks::map(par, C, &mut *pdir, |k, pc| {
+            chunks::map(par, C, &mut pdir[..n], |k, pc| {
                 let (r0, m) = (k * C, pc.len());
                 for (pi, &zi) in pc.iter_mut().zip(&zs[r0..r0 + m]) {
                     *pi = zi + beta * *pi;
@@ -713,20 +767,148 @@ impl SpdSolver {
     }
 }
 
+/// The product of one chunk for the width of `a`'s pattern (a trip count the compiler knows).
+type Product = fn(Padded, &[f64], &[f64], usize, &mut [f64]);
+
+fn product_for(width: usize) -> Product {
+    match width {
+        1 => product_rows::<1>,
+        2 => product_rows::<2>,
+        3 => product_rows::<3>,
+        4 => product_rows::<4>,
+        5 => product_rows::<5>,
+        6 => product_rows::<6>,
+        7 => product_rows::<7>,
+        _ => product_rows::<8>,
+    }
+}
+
 /// `out[q] = (A v)_(r0 + q)` for the rows of one chunk: d_i v_i - sum_p vals_p v_col(p), the
-/// row's entries in pattern order.
+/// row's entries in pattern order (`PaddedPattern`: the head slots, then the tail). `v` has one
+/// more slot than there are rows, holding +0.0 (the pads' column).
 #[inline(always)]
-fn product_rows(a: &SpdRows, v: &[f64], r0: usize, out: &mut [f64]) {
+fn product_rows<const W: usize>(a: Padded, diag: &[f64], v: &[f64], r0: usize, out: &mut [f64]) {
     let m = out.len();
-    let (start, diag, vr) = (&a.start[r0..r0 + m + 1], &a.diag[r0..r0 + m], &v[r0..r0 + m]);
+    let (pt, pv) = (a.pattern, a.values);
+    let (diag, vr) = (&diag[r0..r0 + m], &v[r0..r0 + m]);
+    debug_assert_eq!(pt.width, W);
+    let pw = W;
+    let (col, val) = (&pt.col[r0 * pw..(r0 + m) * pw], &pv.head[r0 * pw..(r0 + m) * pw]);
+    let ts = &pt.tail_start[r0..r0 + m + 1];
     for q in 0..m {
-        let (s0, e) = (start[q] as usize, start[q + 1] as usize);
         let mut s = diag[q] * vr[q];
-        for (&c, &w) in a.col[s0..e].iter().zip(&a.vals[s0..e]) {
-            s -= w * v[c as usize];
+        // a fixed trip count: no mispredicted loop exit per row
+        let (c, w) = (&col[q * pw..(q + 1) * pw], &val[q * pw..(q + 1) * pw]);
+        for k in 0..pw {
+            s -= w[k] * v[c[k] as usize];
+        }
+        let (t0, t1) = (ts[q] as usize, ts[q + 1] as usize);
+        if t0 < t1 {
+            for (&c, &w) in pt.tail_col[t0..t1].iter().zip(&pv.tail[t0..t1]) {
+                s -= w * v[c as usize];
+            }
         }
         out[q] = s;
     }
+}
+
+/// Share of the rows allowed past a `PaddedPattern`'s width: its width is the smallest that
+/// holds every entry of all other rows (5 in the merged model's matrix of wet_100, where 98.6 %
+/// of the rows have at most 5 unknown neighbours; 3 in the triangle model's).
+const PAD_OVERFLOW: f64 = 0.03;
+
+/// The matrix pattern laid out for a product loop whose trip count is the same in every row:
+/// a row's first `width` entries in `width` slots of its own (`col[i * width + q]`), padded
+/// after its last entry with column n (the row count) and value +0.0; the entries past the
+/// first `width` of a longer row in a tail CSR, in pattern order. The vector a product reads
+/// has a slot n holding +0.0, so a pad subtracts +0.0 * +0.0 = +0.0, which leaves every sum's
+/// bits unchanged (s - (+0.0) == s for any s, -0.0 included): the same bits as the plain CSR
+/// loop, without its mispredicted loop exit per row (docs/performance.md, "Padded rows").
+#[derive(Clone, Debug, Default)]
+pub struct PaddedPattern {
+    /// Slots per row (1-8).
+    width: usize,
+    col: Vec<u32>,
+    tail_start: Vec<u32>,
+    tail_col: Vec<u32>,
+}
+
+impl PaddedPattern {
+    /// The layout of the CSR pattern (`start`, `col`) over `start.len() - 1` rows.
+    pub fn of(start: &[u32], col: &[u32]) -> PaddedPattern {
+        let n = start.len() - 1;
+        // count[l]: rows of l entries (9: more than 8)
+        let mut count = [0usize; 10];
+        for w in start.windows(2) {
+            count[((w[1] - w[0]) as usize).min(9)] += 1;
+        }
+        let mut width = 8;
+        // rows longer than w, for w from 8 down
+        let mut past = count[9];
+        for w in (1..=8).rev() {
+            if past as f64 > PAD_OVERFLOW * n as f64 {
+                break;
+            }
+            width = w;
+            past += count[w];
+        }
+        Self::with_width(start, col, width)
+    }
+
+    /// The layout with `width` slots per row (1-8).
+    fn with_width(start: &[u32], col: &[u32], width: usize) -> PaddedPattern {
+        assert!((1..=8).contains(&width));
+        let n = start.len() - 1;
+        let mut p = PaddedPattern { width, col: Vec::with_capacity(n * width), tail_start: Vec::with_capacity(n + 1), tail_col: Vec::new() };
+        p.tail_start.push(0);
+        for i in 0..n {
+            let (s, e) = (start[i] as usize, start[i + 1] as usize);
+            let h = s + (e - s).min(width);
+            p.col.extend_from_slice(&col[s..h]);
+            p.col.resize((i + 1) * width, n as u32);
+            p.tail_col.extend_from_slice(&col[h..e]);
+            p.tail_start.push(p.tail_col.len() as u32);
+        }
+        p
+    }
+
+    /// Rows.
+    fn len(&self) -> usize {
+        self.tail_start.len() - 1
+    }
+}
+
+/// Off-diagonal values in the layout of a `PaddedPattern`: `head` (n times its width, +0.0 in
+/// the pads) and `tail`.
+#[derive(Clone, Debug, Default)]
+pub struct PaddedValues {
+    pub head: Vec<f64>,
+    pub tail: Vec<f64>,
+}
+
+impl PaddedValues {
+    /// The values `vals` of a CSR pattern with row starts `start` in the layout `p` of
+    /// `PaddedPattern::of(start, ..)`.
+    fn fill(&mut self, p: &PaddedPattern, start: &[u32], vals: &[f64]) {
+        let width = p.width;
+        let n = start.len() - 1;
+        self.head.clear();
+        self.tail.clear();
+        for i in 0..n {
+            let (s, e) = (start[i] as usize, start[i + 1] as usize);
+            let h = s + (e - s).min(width);
+            self.head.extend_from_slice(&vals[s..h]);
+            self.head.resize((i + 1) * width, 0.0);
+            self.tail.extend_from_slice(&vals[h..e]);
+        }
+    }
+}
+
+/// A matrix's off-diagonal entries in the padded layout: the pattern and its values.
+#[derive(Clone, Copy)]
+pub struct Padded<'a> {
+    pub pattern: &'a PaddedPattern,
+    pub values: &'a PaddedValues,
 }
 
 /// sum_i a_i b_i in index order.
@@ -774,6 +956,9 @@ fn step_rows(alpha: f64, p: &[f64], ap: &[f64], dinv: &[f64], x: &mut [f64], r: 
 /// Scratch vectors of the CG solve, kept between solves (no allocation per step).
 #[derive(Default)]
 struct CgWork {
+    /// The padded layout of a matrix given without one (`SpdRows::padded` None).
+    pattern: PaddedPattern,
+    values: PaddedValues,
     dinv: Vec<f64>,
     /// Dense block factors of the block-Jacobi preconditioner.
     fac: Vec<f64>,
@@ -956,7 +1141,7 @@ mod tests {
         let group: Vec<u32> = (0..m as u32).map(|k| 2 * k).collect();
         let iterations = |runs: Vec<Vec<u32>>| {
             let bk = Blocks::from_runs(n, &start, &col, runs.iter().map(|r| &r[..]));
-            let a = SpdRows { start: &start, col: &col, vals: &vals, diag: &diag, blocks: Some(&bk) };
+            let a = SpdRows { start: &start, col: &col, vals: &vals, diag: &diag, blocks: Some(&bk), padded: None };
             let mut x = vec![0.0; n];
             let info = SpdSolver::new().solve_rows(a, &b, &mut x, LinearSolver::Cg { tol: 1e-10, max_iter: 5000 });
             assert!(!info.fallback && info.residual <= 1e-10);
@@ -1034,6 +1219,69 @@ mod tests {
                 assert_eq!(z[i].to_bits(), jacobi[i].to_bits(), "unknown {i} outside the blocks changed");
             }
         }
+    }
+
+    #[test]
+    fn padded_products_have_the_bits_of_the_row_loop() {
+        // rows of 0-11 entries, values and a vector with zeros of both signs (a row whose sum
+        // is -0.0 must stay -0.0: the pads subtract +0.0)
+        let n = 300;
+        let mut start = vec![0u32];
+        let mut col = Vec::new();
+        for i in 0..n {
+            let len = if i % 50 == 7 { 11 } else { [0, 1, 3, 4, 4, 5, 5, 6][(i * 7) % 8] };
+            for k in 0..len {
+                col.push(((i * 31 + k * 17 + 1) % n) as u32);
+            }
+            start.push(col.len() as u32);
+        }
+        let vals: Vec<f64> = (0..col.len()).map(|k| if k % 13 == 0 { 0.0 } else { 0.1 + (k % 7) as f64 * 0.37 }).collect();
+        let diag: Vec<f64> = (0..n).map(|i| 3.0 + (i % 5) as f64).collect();
+        let mut v: Vec<f64> = (0..n)
+            .map(|i| {
+                if i % 11 == 0 {
+                    -0.0
+                } else if i % 17 == 0 {
+                    0.0
+                } else {
+                    ((i * 7919) % 1000) as f64 / 500.0 - 1.0
+                }
+            })
+            .collect();
+        // a row whose neighbours are all +0.0 and whose own value is -0.0 sums to -0.0
+        for p in start[4] as usize..start[5] as usize {
+            v[col[p] as usize] = 0.0;
+        }
+        v[4] = -0.0;
+        let plain: Vec<f64> = (0..n)
+            .map(|i| {
+                let mut s = diag[i] * v[i];
+                for p in start[i] as usize..start[i + 1] as usize {
+                    s -= vals[p] * v[col[p] as usize];
+                }
+                s
+            })
+            .collect();
+        assert!(plain[4] == 0.0 && plain[4].is_sign_negative());
+        let mut vs = v.clone();
+        vs.push(0.0);
+        let chosen = PaddedPattern::of(&start, &col).width;
+        for width in 1..=8 {
+            let pattern = PaddedPattern::with_width(&start, &col, width);
+            let mut values = PaddedValues::default();
+            values.fill(&pattern, &start, &vals);
+            let a = Padded { pattern: &pattern, values: &values };
+            let mut out = vec![f64::NAN; n];
+            // in two chunks, as the solver runs them
+            let (lo, hi) = out.split_at_mut(128);
+            product_for(width)(a, &diag, &vs, 0, lo);
+            product_for(width)(a, &diag, &vs, 128, hi);
+            for i in 0..n {
+                assert_eq!(out[i].to_bits(), plain[i].to_bits(), "width {width}, row {i}");
+            }
+        }
+        // 2 % of the rows have more than 6 entries, 14 % more than 5
+        assert_eq!(chosen, 6);
     }
 
     #[test]

@@ -447,7 +447,7 @@ impl Structure {
             self.m_start.push(self.m_col.len() as u32);
         }
         self.blocks = Blocks::build(net, &self.uid, &self.m_start, &self.m_col);
-        self.padded = PaddedPattern::of(&self.m_start, &self.m_col);
+        self.padded = padded_pattern(&self.m_start, &self.m_col);
     }
 }
 
@@ -477,7 +477,7 @@ pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System) 
     sys.vals.resize(st.m_col.len(), 0.0);
     let pw = st.padded.width;
     sys.padded.head.resize(n * pw, 0.0);
-    sys.padded.tail.resize(st.padded.tail_col.len(), 0.0);
+    sys.padded.tail.resize(st.padded.tail.len(), 0.0);
     let cc = &st.cells;
     // row i: its diagonal and right-hand side; its entries into `vals` (the CSR row), `head`
     // (its `pw` slots, +0.0 in the pads) and `tail` (the entries past the first `pw`)
@@ -692,7 +692,7 @@ impl SpdSolver {
         let pm = match a.padded {
             Some(pd) => pd,
             None => {
-                w.pattern = PaddedPattern::of(a.start, a.col);
+                w.pattern = padded_pattern(a.start, a.col);
                 w.values.fill(&w.pattern, a.start, vals);
                 Padded { pattern: &w.pattern, values: &w.values }
             }
@@ -771,16 +771,10 @@ impl SpdSolver {
 type Product = fn(Padded, &[f64], &[f64], usize, &mut [f64]);
 
 fn product_for(width: usize) -> Product {
-    match width {
-        1 => product_rows::<1>,
-        2 => product_rows::<2>,
-        3 => product_rows::<3>,
-        4 => product_rows::<4>,
-        5 => product_rows::<5>,
-        6 => product_rows::<6>,
-        7 => product_rows::<7>,
-        _ => product_rows::<8>,
+    fn pick<const W: usize>() -> Product {
+        product_rows::<W>
     }
+    crate::padded_dispatch!(width, pick())
 }
 
 /// `out[q] = (A v)_(r0 + q)` for the rows of one chunk: d_i v_i - sum_p vals_p v_col(p), the
@@ -793,7 +787,7 @@ fn product_rows<const W: usize>(a: Padded, diag: &[f64], v: &[f64], r0: usize, o
     let (diag, vr) = (&diag[r0..r0 + m], &v[r0..r0 + m]);
     debug_assert_eq!(pt.width, W);
     let pw = W;
-    let (col, val) = (&pt.col[r0 * pw..(r0 + m) * pw], &pv.head[r0 * pw..(r0 + m) * pw]);
+    let (col, val) = (&pt.head[r0 * pw..(r0 + m) * pw], &pv.head[r0 * pw..(r0 + m) * pw]);
     let ts = &pt.tail_start[r0..r0 + m + 1];
     for q in 0..m {
         let mut s = diag[q] * vr[q];
@@ -804,7 +798,7 @@ fn product_rows<const W: usize>(a: Padded, diag: &[f64], v: &[f64], r0: usize, o
         }
         let (t0, t1) = (ts[q] as usize, ts[q + 1] as usize);
         if t0 < t1 {
-            for (&c, &w) in pt.tail_col[t0..t1].iter().zip(&pv.tail[t0..t1]) {
+            for (&c, &w) in pt.tail[t0..t1].iter().zip(&pv.tail[t0..t1]) {
                 s -= w * v[c as usize];
             }
         }
@@ -812,70 +806,19 @@ fn product_rows<const W: usize>(a: Padded, diag: &[f64], v: &[f64], r0: usize, o
     }
 }
 
-/// Share of the rows allowed past a `PaddedPattern`'s width: its width is the smallest that
-/// holds every entry of all other rows (5 in the merged model's matrix of wet_100, where 98.6 %
-/// of the rows have at most 5 unknown neighbours; 3 in the triangle model's).
-const PAD_OVERFLOW: f64 = 0.03;
+/// The matrix pattern laid out for a product loop whose trip count is the same in every row
+/// (`crate::csr::Padded`): a row's first `width` columns in slots of its own, padded with
+/// column n (the row count) and value +0.0; the columns past the first `width` of a longer row
+/// in the tail, in pattern order. The vector a product reads has a slot n holding +0.0, so a
+/// pad subtracts +0.0 * +0.0 = +0.0, which leaves every sum's bits unchanged (s - (+0.0) == s
+/// for any s, -0.0 included): the same bits as the plain CSR loop, without its mispredicted
+/// loop exit per row (docs/performance.md, "Padded rows").
+pub type PaddedPattern = crate::csr::Padded<u32>;
 
-/// The matrix pattern laid out for a product loop whose trip count is the same in every row:
-/// a row's first `width` entries in `width` slots of its own (`col[i * width + q]`), padded
-/// after its last entry with column n (the row count) and value +0.0; the entries past the
-/// first `width` of a longer row in a tail CSR, in pattern order. The vector a product reads
-/// has a slot n holding +0.0, so a pad subtracts +0.0 * +0.0 = +0.0, which leaves every sum's
-/// bits unchanged (s - (+0.0) == s for any s, -0.0 included): the same bits as the plain CSR
-/// loop, without its mispredicted loop exit per row (docs/performance.md, "Padded rows").
-#[derive(Clone, Debug, Default)]
-pub struct PaddedPattern {
-    /// Slots per row (1-8).
-    width: usize,
-    col: Vec<u32>,
-    tail_start: Vec<u32>,
-    tail_col: Vec<u32>,
-}
-
-impl PaddedPattern {
-    /// The layout of the CSR pattern (`start`, `col`) over `start.len() - 1` rows.
-    pub fn of(start: &[u32], col: &[u32]) -> PaddedPattern {
-        let n = start.len() - 1;
-        // count[l]: rows of l entries (9: more than 8)
-        let mut count = [0usize; 10];
-        for w in start.windows(2) {
-            count[((w[1] - w[0]) as usize).min(9)] += 1;
-        }
-        let mut width = 8;
-        // rows longer than w, for w from 8 down
-        let mut past = count[9];
-        for w in (1..=8).rev() {
-            if past as f64 > PAD_OVERFLOW * n as f64 {
-                break;
-            }
-            width = w;
-            past += count[w];
-        }
-        Self::with_width(start, col, width)
-    }
-
-    /// The layout with `width` slots per row (1-8).
-    fn with_width(start: &[u32], col: &[u32], width: usize) -> PaddedPattern {
-        assert!((1..=8).contains(&width));
-        let n = start.len() - 1;
-        let mut p = PaddedPattern { width, col: Vec::with_capacity(n * width), tail_start: Vec::with_capacity(n + 1), tail_col: Vec::new() };
-        p.tail_start.push(0);
-        for i in 0..n {
-            let (s, e) = (start[i] as usize, start[i + 1] as usize);
-            let h = s + (e - s).min(width);
-            p.col.extend_from_slice(&col[s..h]);
-            p.col.resize((i + 1) * width, n as u32);
-            p.tail_col.extend_from_slice(&col[h..e]);
-            p.tail_start.push(p.tail_col.len() as u32);
-        }
-        p
-    }
-
-    /// Rows.
-    fn len(&self) -> usize {
-        self.tail_start.len() - 1
-    }
+/// The padded layout of the CSR pattern (`start`, `col`) over `start.len() - 1` rows.
+pub fn padded_pattern(start: &[u32], col: &[u32]) -> PaddedPattern {
+    let n = start.len() - 1;
+    crate::csr::Padded::of(start, |p| col[p], |_| n as u32)
 }
 
 /// Off-diagonal values in the layout of a `PaddedPattern`: `head` (n times its width, +0.0 in
@@ -891,6 +834,7 @@ impl PaddedValues {
     /// `PaddedPattern::of(start, ..)`.
     fn fill(&mut self, p: &PaddedPattern, start: &[u32], vals: &[f64]) {
         let width = p.width;
+        debug_assert_eq!(p.len() + 1, start.len());
         let n = start.len() - 1;
         self.head.clear();
         self.tail.clear();
@@ -1265,9 +1209,9 @@ mod tests {
         assert!(plain[4] == 0.0 && plain[4].is_sign_negative());
         let mut vs = v.clone();
         vs.push(0.0);
-        let chosen = PaddedPattern::of(&start, &col).width;
+        let chosen = padded_pattern(&start, &col).width;
         for width in 1..=8 {
-            let pattern = PaddedPattern::with_width(&start, &col, width);
+            let pattern = crate::csr::Padded::with_width(&start, width, |p| col[p], |_| n as u32);
             let mut values = PaddedValues::default();
             values.fill(&pattern, &start, &vals);
             let a = Padded { pattern: &pattern, values: &values };

@@ -88,8 +88,9 @@ pub struct Structure {
     /// Blocks of the preconditioner: unknowns joined by T2T channels (the triangle cells of
     /// one pore, strongly coupled); empty for the merged model (Jacobi).
     pub blocks: Blocks,
-    /// The pattern in the padded layout of the CG products.
-    pub padded: PaddedPattern,
+    /// The pattern in the padded layout of the CG products, when its rows are irregular
+    /// enough for it to pay (`padded_pattern`).
+    pub padded: Option<PaddedPattern>,
 }
 
 /// Block-Jacobi structure: groups of unknowns solved exactly (dense Cholesky) inside the CG
@@ -458,7 +459,7 @@ pub struct System {
     pub diag: Vec<f64>,
     pub b: Vec<f64>,
     pub vals: Vec<f64>,
-    /// `vals` again in the layout of `Structure::padded`.
+    /// `vals` again in the layout of `Structure::padded` (empty without one).
     pub padded: PaddedValues,
 }
 
@@ -475,9 +476,10 @@ pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System) 
     sys.diag.resize(n, 0.0);
     sys.b.resize(n, 0.0);
     sys.vals.resize(st.m_col.len(), 0.0);
-    let pw = st.padded.width;
+    // pw = 0: no padded layout
+    let (pw, ts): (usize, &[u32]) = st.padded.as_ref().map_or((0, &[]), |p| (p.width, &p.tail_start[..]));
     sys.padded.head.resize(n * pw, 0.0);
-    sys.padded.tail.resize(st.padded.tail.len(), 0.0);
+    sys.padded.tail.resize(st.padded.as_ref().map_or(0, |p| p.tail.len()), 0.0);
     let cc = &st.cells;
     // row i: its diagonal and right-hand side; its entries into `vals` (the CSR row), `head`
     // (its `pw` slots, +0.0 in the pads) and `tail` (the entries past the first `pw`)
@@ -499,10 +501,12 @@ pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System) 
             b -= t * (pc - po);
             if unknown {
                 vals[q] = t;
-                if q < pw {
-                    head[q] = t;
-                } else {
-                    tail[q - pw] = t;
+                if pw > 0 {
+                    if q < pw {
+                        head[q] = t;
+                    } else {
+                        tail[q - pw] = t;
+                    }
                 }
                 q += 1;
             }
@@ -510,28 +514,29 @@ pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System) 
         (d, b)
     };
     // rows in fixed chunks; each chunk writes its rows' entries of `vals`, `head` and `tail`
-    let ts = &st.padded.tail_start;
+    let tail_at = |i: usize| if pw > 0 { ts[i] as usize } else { 0 };
     let chunk = |k: usize, (d, b, vals, head, tail): (&mut [f64], &mut [f64], &mut [f64], &mut [f64], &mut [f64])| {
         let (r0, m) = (k * chunks::FLUID, d.len());
-        let (base, tbase) = (st.m_start[r0] as usize, ts[r0] as usize);
-        let (head, ts) = (&mut head[..m * pw], &ts[r0..r0 + m + 1]);
+        let (base, tbase) = (st.m_start[r0] as usize, tail_at(r0));
+        let head = &mut head[..m * pw];
         for q in 0..m {
             let i = r0 + q;
             let (s, e) = (st.m_start[i] as usize - base, st.m_start[i + 1] as usize - base);
-            let (t0, t1) = (ts[q] as usize - tbase, ts[q + 1] as usize - tbase);
+            let (t0, t1) = (tail_at(i) - tbase, tail_at(i + 1) - tbase);
             (d[q], b[q]) = row(i, &mut vals[s..e], &mut head[q * pw..(q + 1) * pw], &mut tail[t0..t1]);
         }
     };
     let n_chunks = n.div_ceil(chunks::FLUID);
     let row_at = |k: usize| (k * chunks::FLUID).min(n);
     let val_chunks = cut_at(&mut sys.vals, n_chunks, |k| st.m_start[row_at(k)] as usize);
-    let tail_chunks = cut_at(&mut sys.padded.tail, n_chunks, |k| ts[row_at(k)] as usize);
+    let head_chunks = cut_at(&mut sys.padded.head, n_chunks, |k| row_at(k) * pw);
+    let tail_chunks = cut_at(&mut sys.padded.tail, n_chunks, |k| tail_at(row_at(k)));
     let pieces: Vec<_> = sys
         .diag
         .chunks_mut(chunks::FLUID)
         .zip(sys.b.chunks_mut(chunks::FLUID))
         .zip(val_chunks)
-        .zip(sys.padded.head.chunks_mut(chunks::FLUID * pw))
+        .zip(head_chunks)
         .zip(tail_chunks)
         .map(|((((d, b), v), h), t)| (d, b, v, h, t))
         .collect();
@@ -562,7 +567,7 @@ pub struct SpdRows<'a> {
     /// Blocks of the CG preconditioner (None or empty: Jacobi).
     pub blocks: Option<&'a Blocks>,
     /// The off-diagonal entries again in the padded layout of the CG products (None: the
-    /// solver lays them out itself).
+    /// products run over the CSR rows, with the same bits).
     pub padded: Option<Padded<'a>>,
 }
 
@@ -689,16 +694,15 @@ impl SpdSolver {
         for v in [&mut w.dinv, &mut w.r, &mut w.z, &mut w.ap] {
             v.resize(n, 0.0);
         }
-        let pm = match a.padded {
-            Some(pd) => pd,
-            None => {
-                w.pattern = padded_pattern(a.start, a.col);
-                w.values.fill(&w.pattern, a.start, vals);
-                Padded { pattern: &w.pattern, values: &w.values }
-            }
+        // A p for the rows of one chunk, from the padded layout if there is one
+        let padded = a.padded.map(|pm| {
+            debug_assert!(pm.pattern.len() == n && pm.values.head.len() == n * pm.pattern.width);
+            (pm, product_for(pm.pattern.width))
+        });
+        let product_rows = |v: &[f64], r0: usize, out: &mut [f64]| match padded {
+            Some((pm, product)) => product(pm, diag, v, r0, out),
+            None => csr_product_rows(&a, v, r0, out),
         };
-        debug_assert!(pm.pattern.len() == n && pm.values.head.len() == n * pm.pattern.width);
-        let product_rows = product_for(pm.pattern.width);
         // the search direction has one more slot than rows, +0.0, which the pads of the
         // padded layout read; it holds the start vector for the first product
         w.p.resize(n + 1, 0.0);
@@ -717,7 +721,7 @@ impl SpdSolver {
             for (di, &d) in dc.iter_mut().zip(&diag[r0..r0 + rc.len()]) {
                 *di = 1.0 / d;
             }
-            product_rows(pm, diag, xs, r0, rc);
+            product_rows(xs, r0, rc);
             let [rz, rr] = residual_rows(bc, dc, rc, zc);
             [rz, rr, serial_dot(bc, bc)]
         });
@@ -735,7 +739,7 @@ impl SpdSolver {
             let ps: &[f64] = pdir;
             let pap = chunks::sum(par, C, &mut *ap, |k, apc| {
                 let r0 = k * C;
-                product_rows(pm, diag, ps, r0, apc);
+                product_rows(ps, r0, apc);
                 [serial_dot(&ps[r0..r0 + apc.len()], apc)]
             })[0];
             if !(pap > 0.0) {
@@ -764,6 +768,22 @@ impl SpdSolver {
             it += 1;
         }
         SolveInfo { iterations: it, residual: if bn > 0.0 { rn / bn } else { rn }, new_symbolic: false, fallback: false }
+    }
+}
+
+/// `out[q] = (A v)_(r0 + q)` for the rows of one chunk: d_i v_i - sum_p vals_p v_col(p), the
+/// row's entries in pattern order (the CSR rows of `a`).
+#[inline(always)]
+fn csr_product_rows(a: &SpdRows, v: &[f64], r0: usize, out: &mut [f64]) {
+    let m = out.len();
+    let (start, diag, vr) = (&a.start[r0..r0 + m + 1], &a.diag[r0..r0 + m], &v[r0..r0 + m]);
+    for q in 0..m {
+        let (s0, e) = (start[q] as usize, start[q + 1] as usize);
+        let mut s = diag[q] * vr[q];
+        for (&c, &w) in a.col[s0..e].iter().zip(&a.vals[s0..e]) {
+            s -= w * v[c as usize];
+        }
+        out[q] = s;
     }
 }
 
@@ -815,10 +835,19 @@ fn product_rows<const W: usize>(a: Padded, diag: &[f64], v: &[f64], r0: usize, o
 /// loop exit per row (docs/performance.md, "Padded rows").
 pub type PaddedPattern = crate::csr::Padded<u32>;
 
-/// The padded layout of the CSR pattern (`start`, `col`) over `start.len() - 1` rows.
-pub fn padded_pattern(start: &[u32], col: &[u32]) -> PaddedPattern {
+/// Share of the rows that must be shorter than the padded width for the padded layout to
+/// pay: a loop over rows that nearly all have the same length predicts its exit (the triangle
+/// model's rows, 3 unknown neighbours but at the boundary), and then the pads and the second
+/// copy of the values only cost (2 % of the flow on wet_100 with triangle cells).
+const PAD_SHORT_ROWS: f64 = 0.10;
+
+/// The padded layout of the CSR pattern (`start`, `col`) over `start.len() - 1` rows, or None
+/// when fewer than `PAD_SHORT_ROWS` of them are shorter than its width.
+pub fn padded_pattern(start: &[u32], col: &[u32]) -> Option<PaddedPattern> {
     let n = start.len() - 1;
-    crate::csr::Padded::of(start, |p| col[p], |_| n as u32)
+    let width = crate::csr::padded_width(start);
+    let short = start.windows(2).filter(|w| ((w[1] - w[0]) as usize) < width).count();
+    (short as f64 >= PAD_SHORT_ROWS * n as f64).then(|| crate::csr::Padded::with_width(start, width, |p| col[p], |_| n as u32))
 }
 
 /// Off-diagonal values in the layout of a `PaddedPattern`: `head` (n times its width, +0.0 in
@@ -832,6 +861,7 @@ pub struct PaddedValues {
 impl PaddedValues {
     /// The values `vals` of a CSR pattern with row starts `start` in the layout `p` of
     /// `PaddedPattern::of(start, ..)`.
+    #[cfg(test)]
     fn fill(&mut self, p: &PaddedPattern, start: &[u32], vals: &[f64]) {
         let width = p.width;
         debug_assert_eq!(p.len() + 1, start.len());
@@ -900,9 +930,6 @@ fn step_rows(alpha: f64, p: &[f64], ap: &[f64], dinv: &[f64], x: &mut [f64], r: 
 /// Scratch vectors of the CG solve, kept between solves (no allocation per step).
 #[derive(Default)]
 struct CgWork {
-    /// The padded layout of a matrix given without one (`SpdRows::padded` None).
-    pattern: PaddedPattern,
-    values: PaddedValues,
     dinv: Vec<f64>,
     /// Dense block factors of the block-Jacobi preconditioner.
     fac: Vec<f64>,
@@ -1209,7 +1236,7 @@ mod tests {
         assert!(plain[4] == 0.0 && plain[4].is_sign_negative());
         let mut vs = v.clone();
         vs.push(0.0);
-        let chosen = padded_pattern(&start, &col).width;
+        let chosen = padded_pattern(&start, &col).expect("irregular rows").width;
         for width in 1..=8 {
             let pattern = crate::csr::Padded::with_width(&start, width, |p| col[p], |_| n as u32);
             let mut values = PaddedValues::default();
@@ -1226,6 +1253,35 @@ mod tests {
         }
         // 2 % of the rows have more than 6 entries, 14 % more than 5
         assert_eq!(chosen, 6);
+        // rows that nearly all have the width's length get no padded layout
+        assert!(padded_pattern(&[0, 3, 6, 9, 12], &[1, 2, 3, 0, 2, 3, 0, 1, 3, 0, 1, 2]).is_none());
+        // a whole CG solve: the same bits with the padded layout as over the CSR rows (an SPD
+        // matrix on the pattern above, made symmetric)
+        let pairs: Vec<[u32; 2]> = (0..n)
+            .flat_map(|i| (start[i]..start[i + 1]).map(move |p| (i, p)))
+            .filter_map(|(i, p)| {
+                let j = col[p as usize] as usize;
+                (i < j).then_some([i as u32, j as u32])
+            })
+            .collect();
+        let (s2, c2, src) = crate::csr::symmetric(n, &pairs);
+        let offv: Vec<f64> = (0..pairs.len()).map(|k| 0.2 + (k % 5) as f64 * 0.3).collect();
+        let v2: Vec<f64> = src.iter().map(|&k| offv[k as usize]).collect();
+        let d2: Vec<f64> = (0..n).map(|i| 1e-2 + (s2[i]..s2[i + 1]).map(|e| v2[e as usize]).sum::<f64>()).collect();
+        let b2: Vec<f64> = (0..n).map(|i| ((i * 37) % 11) as f64 - 5.0).collect();
+        let pattern = padded_pattern(&s2, &c2).expect("irregular rows");
+        let mut values = PaddedValues::default();
+        values.fill(&pattern, &s2, &v2);
+        let method = LinearSolver::Cg { tol: 1e-12, max_iter: 500 };
+        let mut xs = Vec::new();
+        for padded in [None, Some(Padded { pattern: &pattern, values: &values })] {
+            let mut x = vec![0.0; n];
+            let a = SpdRows { start: &s2, col: &c2, vals: &v2, diag: &d2, blocks: None, padded };
+            let info = SpdSolver::new().solve_rows(a, &b2, &mut x, method);
+            assert!(info.iterations > 3 && !info.fallback, "{info:?}");
+            xs.push(x);
+        }
+        assert!(xs[0].iter().zip(&xs[1]).all(|(a, b)| a.to_bits() == b.to_bits()));
     }
 
     #[test]

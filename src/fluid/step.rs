@@ -241,8 +241,8 @@ impl FluidState {
         let dw = &self.dp_warm;
         super::map_into(&mut w.x, st.rows.len(), |i| dw[st.rows[i] as usize]);
         let sys = &w.system;
-        let padded = pressure::Padded { pattern: &st.padded, values: &sys.padded };
-        let a = pressure::SpdRows { start: &st.m_start, col: &st.m_col, vals: &sys.vals, diag: &sys.diag, blocks: Some(&st.blocks), padded: Some(padded) };
+        let padded = st.padded.as_ref().map(|pattern| pressure::Padded { pattern, values: &sys.padded });
+        let a = pressure::SpdRows { start: &st.m_start, col: &st.m_col, vals: &sys.vals, diag: &sys.diag, blocks: Some(&st.blocks), padded };
         let info = w.solver.solve_rows(a, &sys.b, &mut w.x, fp.solver);
         let (uid, x) = (&st.uid, &w.x);
         // per cell in one pass: the new pressure, and its change (the next solve's start)

@@ -859,8 +859,8 @@ pub struct PaddedValues {
 }
 
 impl PaddedValues {
-    /// The values `vals` of a CSR pattern with row starts `start` in the layout `p` of
-    /// `PaddedPattern::of(start, ..)`.
+    /// The values `vals` of a CSR pattern with row starts `start` in the layout `p` of that
+    /// pattern (`padded_pattern`, or `csr::Padded::with_width` with the pad column n).
     #[cfg(test)]
     fn fill(&mut self, p: &PaddedPattern, start: &[u32], vals: &[f64]) {
         let width = p.width;

@@ -63,8 +63,8 @@ pub fn first_pair_not_before(i: &[u32], j: &[u32], from: Option<usize>, pair: [u
 }
 
 /// Share of the rows allowed past a [`Padded`] layout's width: the width is the smallest that
-/// holds every item of all other rows (5 for the channels of wet_100's merged cells and the rows
-/// of its pressure matrix, where 98.4-98.6 % of the rows have at most 5; 3 for triangle cells).
+/// holds every item of all other rows (5 for the rows of wet_100's pressure matrix with merged
+/// cells, 98.6 % of which have at most 5 entries).
 pub const PAD_OVERFLOW: f64 = 0.03;
 
 /// Short rows laid out for a loop whose trip count is the same in every row: a row's first
@@ -73,8 +73,10 @@ pub const PAD_OVERFLOW: f64 = 0.03;
 /// A loop over CSR rows of 3-6 items at random pays a mispredicted exit per row; one over
 /// `width` slots does not. The pad of row r is `pad(r)`, an item the kernel chooses so that it
 /// leaves the kernel's sums bit for bit as they are (x - (+0.0) == x and x + (-0.0) == x for
-/// every x, -0.0 included; see the users). Kernels run `head` with the width as a constant
-/// ([`padded_dispatch`](crate::padded_dispatch)).
+/// every x, -0.0 included; the CG's product, `fluid::pressure::PaddedPattern`, is the user).
+/// Kernels run `head` with the width as a constant ([`padded_dispatch`](crate::padded_dispatch)).
+/// It pays where a loop runs again and again over rows in the cache; a loop that streams its
+/// rows once from memory reads the pads' bytes too (docs/performance.md, "Padded rows").
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Padded<T> {
     /// Slots per row, 1-8.

@@ -33,28 +33,38 @@ pub fn fluid_forces(net: &Network, p: &[f64], p0: f64) -> FluidForces {
 #[inline(never)]
 pub fn fluid_forces_into(net: &Network, p: &[f64], p0: f64, out: &mut FluidForces) {
     let n = net.n_particles as usize;
-    let one = |o: usize| -> (f64, f64) {
-        let (a, b) = (net.wall_owner_start[o] as usize, net.wall_owner_start[o + 1] as usize);
-        let (mut fx, mut fy) = (0.0, 0.0);
-        for ((&c, &ax), &ay) in net.wall_cell[a..b].iter().zip(&net.wall_ax[a..b]).zip(&net.wall_ay[a..b]) {
-            let g = p[c as usize] - p0;
-            fx += g * ax;
-            fy += g * ay;
-        }
-        (fx, fy)
-    };
     out.fx.resize(n, 0.0);
     out.fy.resize(n, 0.0);
     // one owner per slot, in fixed chunks (parallel on large networks)
     chunks::map(super::parallel(n), chunks::FLUID, (&mut out.fx[..], &mut out.fy[..]), |k, (fx, fy)| {
-        for (q, (fx, fy)) in fx.iter_mut().zip(fy.iter_mut()).enumerate() {
-            (*fx, *fy) = one(k * chunks::FLUID + q);
-        }
+        owner_forces(net, k * chunks::FLUID, fx.len(), p, p0, |q, f| (fx[q], fy[q]) = f);
     });
-    let b = one(n);
-    let t = one(n + 1);
+    let mut plates = [(0.0, 0.0); 2];
+    owner_forces(net, n, 2, p, p0, |q, f| plates[q] = f);
+    let [b, t] = plates;
     out.plate_fx = [b.0, t.0];
     out.plate_fy = [b.1, t.1];
+}
+
+/// Fluid force (N) on the owners `first..first + m` (particles, then the bottom and top
+/// plates), each a sum over its walls of (p_c - p0) a(o, c) in `wall_owner` order, handed to
+/// `each(q, (fx, fy))` for q = 0..m in turn; the owners' walls are consecutive, so the arrays
+/// are sliced once for all of them.
+#[inline]
+fn owner_forces(net: &Network, first: usize, m: usize, p: &[f64], p0: f64, mut each: impl FnMut(usize, (f64, f64))) {
+    let start = &net.wall_owner_start[first..first + m + 1];
+    let (a0, a1) = (start[0] as usize, start[m] as usize);
+    let (cell, ax, ay) = (&net.wall_cell[a0..a1], &net.wall_ax[a0..a1], &net.wall_ay[a0..a1]);
+    for q in 0..m {
+        let (a, b) = (start[q] as usize - a0, start[q + 1] as usize - a0);
+        let (mut fx, mut fy) = (0.0, 0.0);
+        for ((&c, &ax), &ay) in cell[a..b].iter().zip(&ax[a..b]).zip(&ay[a..b]) {
+            let g = p[c as usize] - p0;
+            fx += g * ax;
+            fy += g * ay;
+        }
+        each(q, (fx, fy));
+    }
 }
 
 /// Volume rates dV/dt (m^3/s) of all cells from particle velocities (m/s) and plate y
@@ -69,20 +79,32 @@ pub fn volume_rates(net: &Network, vx: &[f64], vy: &[f64], plate_vy: [f64; 2]) -
 /// `cell_wall` order) of r . v_owner, one output per cell, so the sums run in the same order on
 /// any thread count.
 pub fn volume_rates_into(net: &Network, vx: &[f64], vy: &[f64], plate_vy: [f64; 2], out: &mut Vec<f64>) {
-    super::map_into(out, net.n_cells(), |c| cell_rate(net, c, vx, vy, plate_vy));
+    out.resize(net.n_cells(), 0.0);
+    chunks::map(super::parallel(net.n_cells()), chunks::FLUID, &mut out[..], |k, rates| {
+        cell_rates(net, k * chunks::FLUID, rates.len(), vx, vy, plate_vy, |q, r| rates[q] = r);
+    });
 }
 
-/// dV/dt (m^3/s) of cell c: sum over its walls of r . v_owner (in `cell_wall` order).
+/// dV/dt (m^3/s) of the cells `first..first + m`, each a sum over its walls of r . v_owner in
+/// `cell_wall` order, handed to `each(q, rate)` for q = 0..m in turn. One loop over the
+/// cells' walls, which are consecutive in the cell-major wall arrays, with the network's
+/// arrays sliced once (a function call per cell reloaded them and checked bounds per wall).
 #[inline]
-pub fn cell_rate(net: &Network, c: usize, vx: &[f64], vy: &[f64], plate_vy: [f64; 2]) -> f64 {
+pub fn cell_rates(net: &Network, first: usize, m: usize, vx: &[f64], vy: &[f64], plate_vy: [f64; 2], mut each: impl FnMut(usize, f64)) {
     let n = net.n_particles as usize;
-    let (a, b) = (net.cell_wall_start[c] as usize, net.cell_wall_start[c + 1] as usize);
-    let mut s = 0.0;
-    for ((&o, &rx), &ry) in net.cell_wall_owner[a..b].iter().zip(&net.wall_rx[a..b]).zip(&net.wall_ry[a..b]) {
-        let o = o as usize;
-        s += if o < n { rx * vx[o] + ry * vy[o] } else { ry * plate_vy[o - n] };
+    let (vx, vy) = (&vx[..n], &vy[..n]);
+    let start = &net.cell_wall_start[first..first + m + 1];
+    let (a0, a1) = (start[0] as usize, start[m] as usize);
+    let (owner, rx, ry) = (&net.cell_wall_owner[a0..a1], &net.wall_rx[a0..a1], &net.wall_ry[a0..a1]);
+    for q in 0..m {
+        let (a, b) = (start[q] as usize - a0, start[q + 1] as usize - a0);
+        let mut s = 0.0;
+        for ((&o, &rx), &ry) in owner[a..b].iter().zip(&rx[a..b]).zip(&ry[a..b]) {
+            let o = o as usize;
+            s += if o < n { rx * vx[o] + ry * vy[o] } else { ry * plate_vy[o - n] };
+        }
+        each(q, s);
     }
-    s
 }
 
 /// Force of one slit on its pair: (i, j, f), f on particle i [N] (x, y); j gets -f.

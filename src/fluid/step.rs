@@ -1,7 +1,7 @@
 //! The coupled fluid step (call once per DEM step, after the DEM moved the particles), split
 //! into a local part every step and an exchange part every `flow_interval` steps (Lie
 //! operator splitting):
-//! 1. local, per cell (one pass): V += dt dV/dt (walls and sweeps, `forces::cell_rate`);
+//! 1. local, per cell (one pass): V += dt dV/dt (walls and sweeps, `forces::cell_rates`);
 //!    drained cells back to p0 (excess content leaves with the cell's own mix, a deficit is
 //!    filled with the inflow phase, both booked as boundary exchange); undrained closure
 //!    p(m_w, m_a, V_eff);
@@ -167,12 +167,13 @@ impl FluidState {
             // the walls move first, over the whole chunk: the closure loop below then runs
             // without a call per cell (each cell's arithmetic is the same either way)
             if let Some((vx, vy, pv, dt)) = motion {
-                for (q, v) in v.iter_mut().enumerate() {
-                    let c = k * chunks::FLUID + q;
-                    if kind[c] != RESERVOIR {
-                        *v += dt * forces::cell_rate(net, c, vx, vy, pv);
+                let first = k * chunks::FLUID;
+                let kind = &kind[first..first + v.len()];
+                forces::cell_rates(net, first, v.len(), vx, vy, pv, |q, rate| {
+                    if kind[q] != RESERVOIR {
+                        v[q] += dt * rate;
                     }
-                }
+                });
             }
             for q in 0..v.len() {
                 let c = k * chunks::FLUID + q;

@@ -228,11 +228,7 @@ impl FluidState {
         let e: Eos = fp.eos;
         let (volume, floor, wm, am, p) = (&self.volume, &self.volume_floor, &self.water_mass, &self.air_mass, &self.pressure);
         // per cell in one pass: V_eff, and [c V_eff / h, lambda, p]
-        super::map_pair_into(&mut w.veff, &mut w.coef, nc, |c| {
-            let v = volume[c].max(floor[c]);
-            let (aw, aa) = e.fractions(wm[c], am[c], v, p[c]);
-            (v, [e.compressibility(aw, p[c]) * v / h, aw.max(0.0) / fp.mu_w + aa.max(0.0) / fp.mu_a, p[c]])
-        });
+        cell_coefficients(&e, fp, h, [volume, floor, wm, am, p], &mut w.veff, &mut w.coef);
         if fp.channel_loss > 0.0 {
             inertial_conductances(net, &e, fp.channel_loss, &w.coef, wm, am, &w.veff, p, &mut w.g_eff);
         }
@@ -267,6 +263,37 @@ impl FluidState {
         self.boundary_air_in += inflow[1];
         StepInfo { iterations: info.iterations, residual: info.residual, cg_fallback: info.fallback, ..Default::default() }
     }
+}
+
+/// Cells per block of [`cell_coefficients`]: the block's loop has no branch and no call, so its
+/// eight divisions per cell run two cells to an instruction.
+const COEF_BLOCK: usize = 64;
+
+/// Per cell: V_eff = max(V, V_floor) into `veff`, and [c V_eff / h, lambda, p] into `coef`
+/// (c the compressibility at the fractions of m_w, m_a in V_eff at p, lambda = alpha_w / mu_w +
+/// alpha_a / mu_a with negative fractions taken as 0), from `[volume, floor, m_w, m_a, p]`.
+/// Each cell's value is computed alone, in fixed chunks (parallel on large networks) and in blocks of
+/// `COEF_BLOCK` cells whose loop the compiler vectorises.
+fn cell_coefficients(e: &Eos, fp: &FluidParams, h: f64, [volume, floor, wm, am, p]: [&[f64]; 5], veff: &mut Vec<f64>, coef: &mut Vec<[f64; 3]>) {
+    let nc = volume.len();
+    veff.resize(nc, 0.0);
+    coef.resize(nc, [0.0; 3]);
+    let (mu_w, mu_a) = (fp.mu_w, fp.mu_a);
+    chunks::map(super::parallel(nc), chunks::FLUID, (&mut veff[..], &mut coef[..]), |k, (veff, coef)| {
+        let c0 = k * chunks::FLUID;
+        for b0 in (0..veff.len()).step_by(COEF_BLOCK) {
+            let m = COEF_BLOCK.min(veff.len() - b0);
+            let (a, z) = (c0 + b0, c0 + b0 + m);
+            let (vol, fl, wm, am, p) = (&volume[a..z], &floor[a..z], &wm[a..z], &am[a..z], &p[a..z]);
+            let (veff, coef) = (&mut veff[b0..b0 + m], &mut coef[b0..b0 + m]);
+            for q in 0..m {
+                let (v, pq) = (vol[q].max(fl[q]), p[q]);
+                let (aw, aa) = e.fractions(wm[q], am[q], v, pq);
+                veff[q] = v;
+                coef[q] = [e.compressibility(aw, pq) * v / h, aw.max(0.0) / mu_w + aa.max(0.0) / mu_a, pq];
+            }
+        }
+    });
 }
 
 /// The channels' conductances with entrance and exit losses of coefficient `k` (see

@@ -110,6 +110,13 @@ pub struct Blocks {
     entries: Vec<[u32; 3]>,
     /// Offset of each block's dense factor (n_b^2 values).
     fac_start: Vec<usize>,
+    /// Per member (in `members` order), as an index inside its block: the first column of its
+    /// row of the factor L that can be nonzero (its row's first entry in the block, or its own
+    /// column), and the last row whose L entry in its column can be nonzero (the last member
+    /// whose first column is at or before it, or itself). The Cholesky factor fills only inside
+    /// this envelope (`cholesky_envelope`).
+    env_first: Vec<u32>,
+    env_last: Vec<u32>,
     /// Per unknown: its place in `members` (and so in the block solutions), u32::MAX outside
     /// the blocks; empty when there is no block.
     slot: Vec<u32>,
@@ -176,6 +183,20 @@ impl Blocks {
             for &i in run {
                 local[i as usize] = u32::MAX;
             }
+            let e0 = *b.entry_start.last().unwrap() as usize;
+            b.env_first.extend(0..run.len() as u32);
+            b.env_last.extend(0..run.len() as u32);
+            let m0 = b.env_first.len() - run.len();
+            let (first, last) = (&mut b.env_first[m0..], &mut b.env_last[m0..]);
+            for &[q, lj, _] in &b.entries[e0..] {
+                first[q as usize] = first[q as usize].min(lj);
+            }
+            // members in ascending order: the last row to reach a column writes it last
+            for q in 0..run.len() {
+                for c in first[q]..=q as u32 {
+                    last[c as usize] = q as u32;
+                }
+            }
             b.start.push(b.members.len() as u32);
             b.entry_start.push(b.entries.len() as u32);
             let last = *b.fac_start.last().unwrap();
@@ -214,7 +235,10 @@ impl Blocks {
                 2 => cholesky_n::<2>(f),
                 3 => cholesky_n::<3>(f),
                 4 => cholesky_n::<4>(f),
-                _ => cholesky(nb, f),
+                _ => {
+                    let m = self.start[k] as usize..self.start[k + 1] as usize;
+                    cholesky_envelope(nb, &self.env_first[m.clone()], &self.env_last[m], f)
+                }
             };
             if !pd {
                 // not positive definite (cannot happen for an SPD A): fall back to the diagonal
@@ -225,9 +249,12 @@ impl Blocks {
                     f[q * nb + q] = diag[ids[q] as usize].sqrt();
                 }
             }
-            // L^T into the upper triangle, so that the back substitution reads rows
+            // L^T into the upper triangle, so that the back substitution reads rows (past a
+            // column's envelope, L and A are +0.0 there, which `f` already holds)
+            let last = &self.env_last[self.start[k] as usize..self.start[k + 1] as usize];
             for i in 0..nb {
-                for q in i + 1..nb {
+                let end = if pd { last[i] as usize + 1 } else { nb };
+                for q in i + 1..end {
                     f[i * nb + q] = f[q * nb + i];
                 }
             }
@@ -258,7 +285,10 @@ impl Blocks {
                 2 => block_solve_n::<2>(f, y),
                 3 => block_solve_n::<3>(f, y),
                 4 => block_solve_n::<4>(f, y),
-                nb => block_solve(nb, f, y),
+                nb => {
+                    let m = self.start[k] as usize..self.start[k + 1] as usize;
+                    block_solve_envelope(nb, &self.env_first[m.clone()], &self.env_last[m], f, y)
+                }
             }
         };
         y.resize(self.members.len(), 0.0);
@@ -408,6 +438,78 @@ fn block_solve(nb: usize, f: &[f64], y: &mut [f64]) {
 fn block_solve_n<const N: usize>(f: &[f64], y: &mut [f64]) {
     let (f, y): (&[f64], &mut [f64; N]) = (&f[..N * N], (&mut y[..N]).try_into().unwrap());
     block_solve(N, f, y);
+}
+
+/// `cholesky` inside the envelope `first` / `last` (`Blocks::env_first`, `env_last`): the
+/// same values bit for bit. Outside the envelope L is +0.0, and every term the dense loops add
+/// there is a product with a +0.0 factor, so +-0.0; the sums they would enter start from an
+/// entry of A, which is never -0.0 (`factor` writes +0.0 - a), and such a sum is never -0.0,
+/// so a +-0.0 term leaves it as it is. Those terms are skipped: a block of n members joined
+/// along a crack costs about n b^2 instead of n^3 / 3 (b the envelope's width; 54 thousand
+/// against 1.9 million multiply-adds over all blocks of wet_100's triangle run at step 20,000).
+/// For finite values.
+fn cholesky_envelope(nb: usize, first: &[u32], last: &[u32], f: &mut [f64]) -> bool {
+    for j in 0..nb {
+        let fj = first[j] as usize;
+        let mut d = f[j * nb + j];
+        for q in fj..j {
+            d -= f[j * nb + q] * f[j * nb + q];
+        }
+        if !(d > 0.0) {
+            return false;
+        }
+        let ljj = d.sqrt();
+        f[j * nb + j] = ljj;
+        // the rows past last[j] start after column j: their L_ij is +0.0 and stays so
+        for i in j + 1..=last[j] as usize {
+            let fi = first[i] as usize;
+            if j < fi {
+                continue;
+            }
+            let mut s = f[i * nb + j];
+            for q in fi.max(fj)..j {
+                s -= f[i * nb + q] * f[j * nb + q];
+            }
+            f[i * nb + j] = s / ljj;
+        }
+    }
+    true
+}
+
+/// `block_solve` with a factor made by `cholesky_envelope`: the same values bit for bit (for
+/// finite values). Here a sum starts from y, which may be -0.0, and a +-0.0 term can turn a
+/// -0.0 into +0.0; so when a row's sum is zero where the skipped terms would enter (before the
+/// envelope in the forward pass, after it in the backward one), they are added as the dense
+/// loop adds them.
+#[inline(always)]
+fn block_solve_envelope(nb: usize, first: &[u32], last: &[u32], f: &[f64], y: &mut [f64]) {
+    for i in 0..nb {
+        let fi = first[i] as usize;
+        let mut s = y[i];
+        if s == 0.0 {
+            for q in 0..fi {
+                s -= f[i * nb + q] * y[q];
+            }
+        }
+        for q in fi..i {
+            s -= f[i * nb + q] * y[q];
+        }
+        y[i] = s / f[i * nb + i];
+    }
+    for i in (0..nb).rev() {
+        let li = last[i] as usize;
+        let mut s = y[i];
+        // L_qi = (L^T)_iq
+        for q in i + 1..=li {
+            s -= f[i * nb + q] * y[q];
+        }
+        if s == 0.0 {
+            for q in li + 1..nb {
+                s -= f[i * nb + q] * y[q];
+            }
+        }
+        y[i] = s / f[i * nb + i];
+    }
 }
 
 /// Blocks per parallel piece of the block preconditioner's solve.
@@ -1189,6 +1291,92 @@ mod tests {
             if member[i] == u32::MAX {
                 assert_eq!(z[i].to_bits(), jacobi[i].to_bits(), "unknown {i} outside the blocks changed");
             }
+        }
+    }
+
+    #[test]
+    fn envelope_cholesky_has_the_bits_of_the_dense_one() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+        // blocks of 5-80 unknowns whose couplings are mostly to near neighbours in the order
+        // (a narrow envelope with holes), a few far ones (rows whose envelope starts early),
+        // and one block with a single long-range pair
+        for case in 0..40 {
+            let nb = [5, 6, 9, 17, 33, 80][case % 6];
+            let mut pairs: Vec<[u32; 2]> = Vec::new();
+            for i in 1..nb as u32 {
+                for j in i.saturating_sub(4)..i {
+                    if rng.random_range(0..3) > 0 {
+                        pairs.push([j, i]);
+                    }
+                }
+                if case % 5 == 0 && rng.random_range(0..12) == 0 {
+                    pairs.push([rng.random_range(0..i), i]);
+                }
+            }
+            if case == 7 {
+                pairs = vec![[0, nb as u32 - 1]];
+            }
+            // two halves that do not touch: the first half's envelope ends before the second
+            let half = nb as u32 / 2;
+            if case % 6 == 2 {
+                pairs.retain(|&[a, b]| (a < half) == (b < half));
+            }
+            let (start, col, src) = crate::csr::symmetric(nb, &pairs);
+            let vals: Vec<f64> = src.iter().map(|&k| 0.5 + ((k * 7 % 11) as f64) / 3.0).collect();
+            let diag: Vec<f64> =
+                (0..nb).map(|i| 1e-3 + (start[i]..start[i + 1]).map(|e| vals[e as usize]).sum::<f64>() * (1.0 + 0.05 * (i % 5) as f64)).collect();
+            let run: Vec<u32> = (0..nb as u32).collect();
+            let bk = Blocks::from_runs(nb, &start, &col, std::iter::once(&run[..]));
+            let mut fac = Vec::new();
+            bk.factor(&diag, &vals, &mut fac);
+            // the dense factor of the same block
+            let mut dense = vec![0.0; nb * nb];
+            for q in 0..nb {
+                dense[q * nb + q] = diag[q];
+                for e in start[q]..start[q + 1] {
+                    dense[q * nb + col[e as usize] as usize] -= vals[e as usize];
+                }
+            }
+            assert!(cholesky(nb, &mut dense));
+            for i in 0..nb {
+                for q in i + 1..nb {
+                    dense[i * nb + q] = dense[q * nb + i];
+                }
+            }
+            assert!(fac.iter().zip(&dense).all(|(a, b)| a.to_bits() == b.to_bits()), "case {case}: factors differ");
+            // right-hand sides with zeros of both signs next to negative values, so that the
+            // skipped +0.0 products meet sums that are -0.0
+            for trial in 0..20 {
+                let r: Vec<f64> = (0..nb)
+                    .map(|_| match rng.random_range(0..6) {
+                        0 => -0.0,
+                        1 => 0.0,
+                        2 if trial % 2 == 0 => -0.0,
+                        _ => rng.random_range(-2.0..2.0),
+                    })
+                    .collect();
+                let mut y = Vec::new();
+                bk.solve_blocks(&fac, &r, &mut y);
+                let mut want = r.clone();
+                block_solve(nb, &dense, &mut want);
+                assert!(y.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "case {case}, trial {trial}: solutions differ");
+            }
+            // the first half -0.0 and the second negative: in the backward pass the first
+            // half's sums are -0.0 where the terms past their envelope enter (-0.0 - (+0.0 *
+            // negative) is +0.0)
+            let split: Vec<f64> = (0..nb).map(|i| if (i as u32) < half { -0.0 } else { -1.0 - i as f64 }).collect();
+            let mut y = Vec::new();
+            bk.solve_blocks(&fac, &split, &mut y);
+            let mut want = split.clone();
+            block_solve(nb, &dense, &mut want);
+            assert!(y.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "case {case}: split right-hand side");
+            let all_minus_zero = vec![-0.0; nb];
+            let mut y = Vec::new();
+            bk.solve_blocks(&fac, &all_minus_zero, &mut y);
+            let mut want = all_minus_zero.clone();
+            block_solve(nb, &dense, &mut want);
+            assert!(y.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "case {case}: -0.0 right-hand side");
         }
     }
 

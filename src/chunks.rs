@@ -19,6 +19,16 @@ pub const DEM: usize = 512;
 /// Rows per chunk of the pore-fluid loops (cells, unknowns of the pressure system).
 pub const FLUID: usize = 4096;
 
+/// `acc.max(x)` for a running maximum that is never NaN (it starts at a number and takes only
+/// values of x greater than itself), as one compare and select: `f64::max`'s rule for NaN puts
+/// five dependent instructions on the chain carried from item to item. A NaN x is skipped, as
+/// `f64::max` skips it; the two differ only for zeros of opposite signs, which the callers'
+/// maxima (of squares, pressures, loss fractions) never compare.
+#[inline(always)]
+pub fn running_max(acc: f64, x: f64) -> f64 {
+    if x > acc { x } else { acc }
+}
+
 /// Data cut into the same consecutive pieces: a slice, an index range, or a tuple of them. A
 /// tuple is as long as its shortest member (as with `zip`); the callers pass equal lengths.
 pub trait Split: Sized + Send {

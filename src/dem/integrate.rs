@@ -99,11 +99,7 @@ pub fn integrate(p: &mut Particles, bodies: &mut [Body], inp: &ForceInputs<'_>, 
             (b.x, b.y, b.vx, b.vy, b.omega) = (x[l], y[l], vx[l], vy[l], w[l]);
             t.kinetic += 0.5 * mass[l] * (vx[l] * vx[l] + vy[l] * vy[l]) + 0.5 * inertia[l] * w[l] * w[l];
             let (dx, dy) = (x[l] - x_ref[l], y[l] - y_ref[l]);
-            // a compare, one maxsd: f64::max's NaN handling made this a chain of five
-            // instructions carried from particle to particle; the same value, since the running
-            // max starts at 0 and so is never NaN (a NaN displacement is skipped either way)
-            let d2 = dx * dx + dy * dy;
-            t.max_disp2 = if d2 > t.max_disp2 { d2 } else { t.max_disp2 };
+            t.max_disp2 = chunks::running_max(t.max_disp2, dx * dx + dy * dy);
         }
         t
     });

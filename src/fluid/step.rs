@@ -199,7 +199,7 @@ impl FluidState {
                 }
                 s[0] += p[q] * veff;
                 s[1] += veff;
-                s[2] = s[2].max(p[q]);
+                s[2] = chunks::running_max(s[2], p[q]);
             }
             s
         };

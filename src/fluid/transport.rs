@@ -104,7 +104,7 @@ fn explicit(
         for (e, o) in out.iter_mut().enumerate() {
             let (loss, s) = cell(q * chunks::FLUID + e);
             *o = s;
-            w = w.max(loss);
+            w = chunks::running_max(w, loss);
         }
         w
     })

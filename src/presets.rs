@@ -95,7 +95,10 @@ pub const FAST: PresetValues =
 /// 1 % bar of this preset; the earlier default 0.5 gave 3.1 +- 1.0 % below it (0.5 to 0.9 all
 /// 2.4-3.1 % below), so the standard step is 0.3 at 1.7 times the steps of 0.5. The fluid keys:
 /// on the calibrated 10 mm wet specimen none moves f_c beyond the realization scatter, and the
-/// pre-peak curves follow the reference setting within 0.5 % (tests/fluid_coupled.rs).
+/// pre-peak curves follow the reference setting within 0.5 % (tests/fluid_coupled.rs); on the
+/// 20 mm wet specimen at 100 1/s, 320 realizations per side, f_c is the reference setting's
+/// within +0.07 +- 0.46 % and the strain at peak 1.55 +- 0.53 % early (docs/accuracy.md,
+/// section 2: outside issue 10's 1 % bar for the strain at peak).
 pub const STANDARD: PresetValues =
     PresetValues { dt_safety: 0.3, flow_interval: 2, pressure_solver: PressureSolver::Cg, pressure_tolerance: 1e-10, remesh_distance: 0.1 };
 

@@ -610,7 +610,8 @@ pub struct Numerics {
     /// solve and transport) runs every `flow_interval` steps over the time since the last one (20
     /// mm wet at 100 1/s, eight realizations each: f_c +1.0, +1.5, +1.8 % +- 2-2.6 % of the
     /// reference setting for intervals 2, 4, 8, within the scatter; mean pore pressure curve
-    /// to the peak within 0.8, 1.0, 1.1 %: docs/accuracy.md, section 2).
+    /// to the peak within 0.8, 1.0, 1.1 %; with 320 realizations the defaults give f_c +0.07
+    /// +- 0.46 % and the strain at peak -1.55 +- 0.53 %: docs/accuracy.md, section 2).
     pub flow_interval: u32,
     /// [steps] [1, 1000]: steps between two updates of the pore network's geometry (walls follow
     /// the particles) and checks of the remesh criterion (5, 10 and 20 give the same pre-peak

@@ -962,21 +962,12 @@ pub struct PaddedValues {
 
 impl PaddedValues {
     /// The values `vals` of a CSR pattern with row starts `start` in the layout `p` of that
-    /// pattern (`padded_pattern`, or `csr::Padded::with_width` with the pad column n).
+    /// pattern (`padded_pattern`, or `csr::Padded::with_width` with the pad column n): the same
+    /// layout, pads +0.0.
     #[cfg(test)]
-    fn fill(&mut self, p: &PaddedPattern, start: &[u32], vals: &[f64]) {
-        let width = p.width;
-        debug_assert_eq!(p.len() + 1, start.len());
-        let n = start.len() - 1;
-        self.head.clear();
-        self.tail.clear();
-        for i in 0..n {
-            let (s, e) = (start[i] as usize, start[i + 1] as usize);
-            let h = s + (e - s).min(width);
-            self.head.extend_from_slice(&vals[s..h]);
-            self.head.resize((i + 1) * width, 0.0);
-            self.tail.extend_from_slice(&vals[h..e]);
-        }
+    fn of(p: &PaddedPattern, start: &[u32], vals: &[f64]) -> PaddedValues {
+        let v = crate::csr::Padded::with_width(start, p.width, |k| vals[k], |_| 0.0);
+        PaddedValues { head: v.head, tail: v.tail }
     }
 }
 
@@ -1427,8 +1418,7 @@ mod tests {
         let chosen = padded_pattern(&start, &col).expect("irregular rows").width;
         for width in 1..=8 {
             let pattern = crate::csr::Padded::with_width(&start, width, |p| col[p], |_| n as u32);
-            let mut values = PaddedValues::default();
-            values.fill(&pattern, &start, &vals);
+            let values = PaddedValues::of(&pattern, &start, &vals);
             let a = Padded { pattern: &pattern, values: &values };
             let mut out = vec![f64::NAN; n];
             // in two chunks, as the solver runs them
@@ -1458,8 +1448,7 @@ mod tests {
         let d2: Vec<f64> = (0..n).map(|i| 1e-2 + (s2[i]..s2[i + 1]).map(|e| v2[e as usize]).sum::<f64>()).collect();
         let b2: Vec<f64> = (0..n).map(|i| ((i * 37) % 11) as f64 - 5.0).collect();
         let pattern = padded_pattern(&s2, &c2).expect("irregular rows");
-        let mut values = PaddedValues::default();
-        values.fill(&pattern, &s2, &v2);
+        let values = PaddedValues::of(&pattern, &s2, &v2);
         let method = LinearSolver::Cg { tol: 1e-12, max_iter: 500 };
         let mut xs = Vec::new();
         for padded in [None, Some(Padded { pattern: &pattern, values: &values })] {

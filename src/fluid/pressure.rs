@@ -250,11 +250,11 @@ impl Blocks {
                 }
             }
             // L^T into the upper triangle, so that the back substitution reads rows (past a
-            // column's envelope, L and A are +0.0 there, which `f` already holds)
+            // column's envelope, L and A are +0.0 there, which `f` already holds; after the
+            // diagonal fallback all of it is +0.0)
             let last = &self.env_last[self.start[k] as usize..self.start[k + 1] as usize];
             for i in 0..nb {
-                let end = if pd { last[i] as usize + 1 } else { nb };
-                for q in i + 1..end {
+                for q in i + 1..last[i] as usize + 1 {
                     f[i * nb + q] = f[q * nb + i];
                 }
             }

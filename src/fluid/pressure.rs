@@ -319,15 +319,15 @@ impl Blocks {
         chunks::sum(super::parallel(z.len()), chunks::FLUID, z, |k, zc| {
             let r0 = k * chunks::FLUID;
             let m = zc.len();
-            let mut rz = 0.0;
             let last = y.len() - 1;
-            for ((zi, &ri), &q) in zc.iter_mut().zip(&r[r0..r0 + m]).zip(&slot[r0..r0 + m]) {
+            for (zi, &q) in zc.iter_mut().zip(&slot[r0..r0 + m]) {
                 // a select, not a branch: members and other unknowns interleave
                 let yq = y[(q as usize).min(last)];
                 *zi = if q != u32::MAX { yq } else { *zi };
-                rz += ri * *zi;
             }
-            [rz]
+            // r.z in its own loop (the same sum in the same order): summed in the loop above,
+            // the compiler kept the sum on the stack, a store and a load on its chain per row
+            [serial_dot(&r[r0..r0 + m], zc)]
         })[0]
     }
 }

@@ -35,6 +35,8 @@ pub struct TransportWork {
     /// CSR of each cell's outflows and inflows (indices into `flow`, in channel order).
     out_start: Vec<u32>,
     out_list: Vec<u32>,
+    /// The downstream cell of each entry of `out_list`.
+    out_cell: Vec<u32>,
     in_start: Vec<u32>,
     in_list: Vec<u32>,
     /// Cells in flow order.
@@ -98,11 +100,22 @@ fn explicit(
         (if rc[1] <= 0.0 { 0.0 } else { h * out / (mu * rc[2]) }, s)
     };
     next.resize(nc, 0.0);
-    // max is exact and order independent
+    // max is exact and order independent. The first cell over the limit decides (the
+    // implicit sweep then runs, and these masses are dropped): its chunk stops there and the
+    // chunks not yet started skip, which changes nothing but the time (the triangle model's
+    // small cells go over it at most exchanges).
+    let over = std::sync::atomic::AtomicBool::new(false);
     let worst = chunks::map(super::parallel(nc), chunks::FLUID, &mut next[..], |q, out| {
+        if over.load(std::sync::atomic::Ordering::Relaxed) {
+            return f64::INFINITY;
+        }
         let mut w = 0.0f64;
         for (e, o) in out.iter_mut().enumerate() {
             let (loss, s) = cell(q * chunks::FLUID + e);
+            if loss > EXPLICIT_LIMIT {
+                over.store(true, std::sync::atomic::Ordering::Relaxed);
+                return loss;
+            }
             *o = s;
             w = chunks::running_max(w, loss);
         }
@@ -125,62 +138,80 @@ fn explicit(
 }
 
 /// Fills `w.flow` and the in/out lists for the pressures `p`; returns whether anything flows.
+/// The cells come out in Kahn's order: the sources in cell order, then each cell when the last
+/// of its upstream cells has been visited, a visited cell's outflows in channel order.
 #[inline(never)]
 fn flow_graph(net: &Network, g: &[f64], p: &[f64], w: &mut TransportWork) -> bool {
     let nc = net.n_cells();
-    w.flow.clear();
-    w.out_start.clear();
-    w.out_start.resize(nc + 1, 0);
-    w.in_start.clear();
-    w.in_start.resize(nc + 1, 0);
+    let TransportWork { flow, out_start, out_list, out_cell, in_start, in_list, order, pending, fill_in, .. } = w;
+    flow.clear();
+    out_start.clear();
+    out_start.resize(nc + 1, 0);
+    in_start.clear();
+    in_start.resize(nc + 1, 0);
     for (&[a, b], &g) in net.channel_cells.iter().zip(g) {
         let dp = p[a as usize] - p[b as usize];
         if dp != 0.0 && g > 0.0 {
             let (u, d) = if dp > 0.0 { (a, b) } else { (b, a) };
-            w.flow.push((u, d, g * dp.abs()));
-            w.out_start[u as usize + 1] += 1;
-            w.in_start[d as usize + 1] += 1;
+            flow.push((u, d, g * dp.abs()));
+            out_start[u as usize + 1] += 1;
+            in_start[d as usize + 1] += 1;
         }
     }
-    if w.flow.is_empty() {
+    if flow.is_empty() {
         return false;
     }
-    crate::csr::accumulate(&mut w.out_start);
-    crate::csr::accumulate(&mut w.in_start);
-    let nf = w.flow.len();
-    w.out_list.resize(nf, 0);
-    w.in_list.resize(nf, 0);
+    crate::csr::accumulate(out_start);
+    crate::csr::accumulate(in_start);
+    let nf = flow.len();
+    out_list.resize(nf, 0);
+    out_cell.resize(nf, 0);
+    in_list.resize(nf, 0);
     // fill from the back with the end offsets, so the lists come out in channel order
-    w.pending.clear();
-    w.pending.extend_from_slice(&w.out_start[1..]);
-    w.fill_in.clear();
-    w.fill_in.extend_from_slice(&w.in_start[1..]);
-    for (k, &(u, d, _)) in w.flow.iter().enumerate().rev() {
+    pending.clear();
+    pending.extend_from_slice(&out_start[1..]);
+    fill_in.clear();
+    fill_in.extend_from_slice(&in_start[1..]);
+    for (k, &(u, d, _)) in flow.iter().enumerate().rev() {
         let (u, d) = (u as usize, d as usize);
-        w.pending[u] -= 1;
-        w.out_list[w.pending[u] as usize] = k as u32;
-        w.fill_in[d] -= 1;
-        w.in_list[w.fill_in[d] as usize] = k as u32;
+        pending[u] -= 1;
+        out_list[pending[u] as usize] = k as u32;
+        out_cell[pending[u] as usize] = d as u32;
+        fill_in[d] -= 1;
+        in_list[fill_in[d] as usize] = k as u32;
     }
-    // Kahn: sources first, then every cell once all its upstream cells are done
+    // Kahn: sources first, then every cell once all its upstream cells are done. On slices
+    // with the order written by index (it holds at most nc cells), so that nothing in the
+    // loop can move a vector; a cell's downstream cells are read from `out_cell`, one load
+    // instead of two on the loop's chain.
     for c in 0..nc {
-        w.pending[c] = w.in_start[c + 1] - w.in_start[c];
+        pending[c] = in_start[c + 1] - in_start[c];
     }
-    w.order.clear();
-    w.order.extend((0..nc as u32).filter(|&c| w.pending[c as usize] == 0));
+    order.clear();
+    order.resize(nc, 0);
+    let (pending, ord, outs, out_start) = (&mut pending[..nc], &mut order[..], &out_cell[..], &out_start[..]);
+    let mut tail = 0;
+    for c in 0..nc {
+        if pending[c] == 0 {
+            ord[tail] = c as u32;
+            tail += 1;
+        }
+    }
     let mut head = 0;
-    while head < w.order.len() {
-        let u = w.order[head] as usize;
+    while head < tail {
+        let u = ord[head] as usize;
         head += 1;
-        for q in w.out_start[u] as usize..w.out_start[u + 1] as usize {
-            let d = w.flow[w.out_list[q] as usize].1 as usize;
-            w.pending[d] -= 1;
-            if w.pending[d] == 0 {
-                w.order.push(d as u32);
+        for &d in &outs[out_start[u] as usize..out_start[u + 1] as usize] {
+            let d = d as usize;
+            pending[d] -= 1;
+            if pending[d] == 0 {
+                ord[tail] = d as u32;
+                tail += 1;
             }
         }
     }
-    debug_assert_eq!(w.order.len(), nc, "the flow graph has no cycles (flow runs down the pressure)");
+    order.truncate(tail);
+    debug_assert_eq!(order.len(), nc, "the flow graph has no cycles (flow runs down the pressure)");
     true
 }
 
@@ -223,6 +254,7 @@ pub fn advect(
         if done[ph] {
             continue;
         }
+        let m: &mut [f64] = m;
         for &u in order.iter() {
             let u = u as usize;
             let mut incoming = 0.0;
@@ -326,5 +358,56 @@ mod tests {
         advect(&net, &net.channel_conductance, &cells, &pr, &v, &fixed, &mut [&mut water], &[mu], 1e6 * h, &mut w);
         assert!(water.iter().all(|&m| m >= 0.0));
         assert!((water.iter().sum::<f64>() - total0).abs() < 1e-15 * total0);
+    }
+
+    #[test]
+    fn flow_order_is_kahns_queue_over_the_channels() {
+        // triangle cells of a jittered packing (thousands of cells), pressures at random with
+        // ties (a quarter of the cells share one value, so some channels carry nothing)
+        let pk = hex_packing(12e-3, 12e-3, 0.4e-3, 0.125e-3, 0.25e-3, 0.03e-3, 1.05, &[], 7);
+        let np = NetworkParams {
+            mesh: MeshParams { alpha: 0.4e-3, plates: None, open_sides: 0 },
+            thickness: 0.5e-3,
+            residual_aperture: 1.3e-6,
+            pore_model: PoreModel::Triangle,
+        };
+        let net = build_network(&pk.packing(), &np).unwrap();
+        let nc = net.n_cells();
+        assert!(nc > 1000, "{nc} cells");
+        let mut rng = Rng(3);
+        let p: Vec<f64> = (0..nc).map(|_| if rng.f64() < 0.25 { 1e5 } else { 1e5 + 1e6 * rng.f64() }).collect();
+        let g = &net.channel_conductance;
+        let mut w = TransportWork::default();
+        assert!(flow_graph(&net, g, &p, &mut w));
+        // the reference: the flowing channels in channel order, a queue seeded with the cells
+        // that nothing flows into (ascending), a visited cell's downstream cells in channel order
+        let flows: Vec<(usize, usize)> = net
+            .channel_cells
+            .iter()
+            .zip(g)
+            .filter(|&(&[a, b], &g)| p[a as usize] != p[b as usize] && g > 0.0)
+            .map(|(&[a, b], _)| if p[a as usize] > p[b as usize] { (a as usize, b as usize) } else { (b as usize, a as usize) })
+            .collect();
+        let mut incoming = vec![0usize; nc];
+        for &(_, d) in &flows {
+            incoming[d] += 1;
+        }
+        let mut queue: std::collections::VecDeque<usize> = (0..nc).filter(|&c| incoming[c] == 0).collect();
+        let mut order = Vec::new();
+        while let Some(u) = queue.pop_front() {
+            order.push(u as u32);
+            for &(_, d) in flows.iter().filter(|f| f.0 == u) {
+                incoming[d] -= 1;
+                if incoming[d] == 0 {
+                    queue.push_back(d);
+                }
+            }
+        }
+        assert_eq!(order.len(), nc);
+        assert!(flows.len() < net.n_channels() && flows.len() > net.n_channels() / 2, "{} of {} channels flow", flows.len(), net.n_channels());
+        assert_eq!(w.order, order);
+        // a second call reuses the scratch and gives the same order
+        assert!(flow_graph(&net, g, &p, &mut w));
+        assert_eq!(w.order, order);
     }
 }

@@ -181,33 +181,31 @@ fn flow_graph(net: &Network, g: &[f64], p: &[f64], w: &mut TransportWork) -> boo
         in_list[fill_in[d] as usize] = k as u32;
     }
     // Kahn: sources first, then every cell once all its upstream cells are done. On slices
-    // with the order written by index (it holds at most nc cells), so that nothing in the
-    // loop can move a vector; a cell's downstream cells are read from `out_cell`, one load
-    // instead of two on the loop's chain.
+    // with the order written by index, so that nothing in the loop can move a vector; a
+    // cell's downstream cells are read from `out_cell`, one load instead of two on the loop's
+    // chain. Whether a cell is ready is a coin toss: each candidate is written at the tail,
+    // which moves on only when it is ready (a later one overwrites it otherwise; the slot past
+    // the last cell takes a write that nothing keeps).
     for c in 0..nc {
         pending[c] = in_start[c + 1] - in_start[c];
     }
     order.clear();
-    order.resize(nc, 0);
-    let (pending, ord, outs, out_start) = (&mut pending[..nc], &mut order[..], &out_cell[..], &out_start[..]);
+    order.resize(nc + 1, 0);
+    let (pending, ord, outs, out_start) = (&mut pending[..nc], &mut order[..nc + 1], &out_cell[..], &out_start[..]);
     let mut tail = 0;
     for c in 0..nc {
-        if pending[c] == 0 {
-            ord[tail] = c as u32;
-            tail += 1;
-        }
+        ord[tail] = c as u32;
+        tail += (pending[c] == 0) as usize;
     }
     let mut head = 0;
     while head < tail {
         let u = ord[head] as usize;
         head += 1;
         for &d in &outs[out_start[u] as usize..out_start[u + 1] as usize] {
-            let d = d as usize;
-            pending[d] -= 1;
-            if pending[d] == 0 {
-                ord[tail] = d as u32;
-                tail += 1;
-            }
+            let left = pending[d as usize] - 1;
+            pending[d as usize] = left;
+            ord[tail] = d;
+            tail += (left == 0) as usize;
         }
     }
     order.truncate(tail);

@@ -74,10 +74,12 @@ pub struct PresetValues {
     pub pressure_tolerance: f64,
     /// `numerics.remesh_distance` [fraction of radius_min].
     pub remesh_distance: f64,
+    /// `numerics.remesh_check_interval` [steps].
+    pub remesh_check_interval: u32,
 }
 
 /// Keys of `[numerics]` that a preset sets (the scene's spelling).
-pub const KEYS: [&str; 5] = ["dt_safety", "flow_interval", "pressure_solver", "pressure_tolerance", "remesh_distance"];
+pub const KEYS: [&str; 6] = ["dt_safety", "flow_interval", "pressure_solver", "pressure_tolerance", "remesh_distance", "remesh_check_interval"];
 
 /// Screening. Dry, measured on the 50 mm reference specimen at 100 1/s (4 realizations per
 /// setting, docs/accuracy.md): dt_safety 0.9 gives f_c 2.4 % below the reference with 4.4 times
@@ -87,8 +89,14 @@ pub const KEYS: [&str; 5] = ["dt_safety", "flow_interval", "pressure_solver", "p
 /// pressure curves within 0.6 and 1.0 % RMS of it up to the peak (docs/accuracy.md, section 2),
 /// for half the exchanges. The other fluid keys stay at the standard values (their coarser
 /// values were not measured with realizations that scatter as far as the fracture does).
-pub const FAST: PresetValues =
-    PresetValues { dt_safety: 0.9, flow_interval: 4, pressure_solver: PressureSolver::Cg, pressure_tolerance: 1e-10, remesh_distance: 0.1 };
+pub const FAST: PresetValues = PresetValues {
+    dt_safety: 0.9,
+    flow_interval: 4,
+    pressure_solver: PressureSolver::Cg,
+    pressure_tolerance: 1e-10,
+    remesh_distance: 0.1,
+    remesh_check_interval: 10,
+};
 
 /// The default. Measured on the reference specimen at 100 1/s (4 realizations per setting,
 /// docs/accuracy.md): dt_safety 0.3 gives f_c 0.6 +- 1.0 % below the reference, within the
@@ -98,15 +106,35 @@ pub const FAST: PresetValues =
 /// pre-peak curves follow the reference setting within 0.5 % (tests/fluid_coupled.rs); on the
 /// 20 mm wet specimen at 100 1/s, 320 realizations per side, f_c is the reference setting's
 /// within +0.07 +- 0.46 % and the strain at peak 1.55 +- 0.53 % early (docs/accuracy.md,
-/// section 2: outside issue 10's 1 % bar for the strain at peak).
-pub const STANDARD: PresetValues =
-    PresetValues { dt_safety: 0.3, flow_interval: 2, pressure_solver: PressureSolver::Cg, pressure_tolerance: 1e-10, remesh_distance: 0.1 };
+/// section 2: outside issue 10's 1 % bar for the strain at peak). That offset is the lag of
+/// the exchange (flow_interval 2) and of the geometry (remesh_check_interval 10) together:
+/// with both at 1 it is -0.14 +- 0.56 %, with either alone at 1 about half of it remains, and
+/// the CG tolerance plays no part (1e-12 alone: -1.65 +- 0.53 %). Both at 1 cost 2.4 times
+/// the wall time of the 20 mm run, so the standard values stay.
+pub const STANDARD: PresetValues = PresetValues {
+    dt_safety: 0.3,
+    flow_interval: 2,
+    pressure_solver: PressureSolver::Cg,
+    pressure_tolerance: 1e-10,
+    remesh_distance: 0.1,
+    remesh_check_interval: 10,
+};
 
 /// The fine setting of the accuracy study. The solver is CG (at 1e-12; a solve that misses
 /// it within its iteration limit falls back to Cholesky), as in the other rows: Cholesky, whose
-/// bits depend on the CPU type, stays an explicit choice (`numerics.pressure_solver`).
-pub const REFERENCE: PresetValues =
-    PresetValues { dt_safety: 0.2, flow_interval: 1, pressure_solver: PressureSolver::Cg, pressure_tolerance: 1e-12, remesh_distance: 0.05 };
+/// bits depend on the CPU type, stays an explicit choice (`numerics.pressure_solver`). The
+/// network's geometry follows the particles every step (`remesh_check_interval` 1), as in the
+/// reference setting of docs/accuracy.md, section 2, whose strain at peak moves by about half
+/// the standard preset's offset when only the geometry lags (before 2026-12-24 this preset
+/// left that key at 10).
+pub const REFERENCE: PresetValues = PresetValues {
+    dt_safety: 0.2,
+    flow_interval: 1,
+    pressure_solver: PressureSolver::Cg,
+    pressure_tolerance: 1e-12,
+    remesh_distance: 0.05,
+    remesh_check_interval: 1,
+};
 
 #[cfg(test)]
 mod tests {
@@ -119,6 +147,7 @@ mod tests {
             assert!(REFERENCE.flow_interval <= p.flow_interval);
             assert!(REFERENCE.pressure_tolerance <= p.pressure_tolerance);
             assert!(REFERENCE.remesh_distance <= p.remesh_distance);
+            assert!(REFERENCE.remesh_check_interval <= p.remesh_check_interval);
         }
         const { assert!(STANDARD.dt_safety <= FAST.dt_safety && STANDARD.flow_interval <= FAST.flow_interval) };
         const { assert!(FAST.dt_safety <= 1.0, "a valid numerics.dt_safety") };

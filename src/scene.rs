@@ -557,10 +557,10 @@ impl Default for Fluid {
 #[serde(deny_unknown_fields, default)]
 pub struct Numerics {
     /// [-] the numerics preset, `fast`, `standard` or `reference`: the values of `dt_safety`,
-    /// `flow_interval`, `pressure_solver`, `pressure_tolerance` and `remesh_distance` that the
-    /// scene does not give explicitly (explicit keys override the preset; the table is
-    /// `src/presets.rs`, the measured front behind it docs/accuracy.md). The defaults of those five
-    /// keys are the default preset's values.
+    /// `flow_interval`, `pressure_solver`, `pressure_tolerance`, `remesh_distance` and
+    /// `remesh_check_interval` that the scene does not give explicitly (explicit keys override
+    /// the preset; the table is `src/presets.rs`, the measured front behind it
+    /// docs/accuracy.md). The defaults of those six keys are the default preset's values.
     pub preset: Preset,
     /// [-] [1, 1e8]: density (mass) scaling factor s: every particle mass and moment of inertia
     /// (and so every clump's) is s times the physical one, so the stable dt grows by sqrt(s) and a
@@ -616,7 +616,11 @@ pub struct Numerics {
     /// [steps] [1, 1000]: steps between two updates of the pore network's geometry (walls follow
     /// the particles) and checks of the remesh criterion (5, 10 and 20 give the same pre-peak
     /// curves within 1 % on the 20 mm wet specimen, but at 20 the energy guard stops the stability
-    /// map's case with residual_aperture = 1 mm: tests/stability.rs).
+    /// map's case with residual_aperture = 1 mm: tests/stability.rs). A preset key: 10 in
+    /// `fast` and `standard`, 1 in `reference`. With 320 realizations of the 20 mm wet specimen,
+    /// 1 together with flow_interval 1 removes the standard setting's 1.55 % early strain at
+    /// peak (-0.14 +- 0.56 % of the reference) at 2.4 times the run time; either alone removes
+    /// about half of it (docs/accuracy.md, section 2).
     pub remesh_check_interval: u32,
     /// [steps] >= 0: also rebuild the pore network every this many steps whatever the criterion
     /// says; 0 = only when the criterion asks. For tests and for the accuracy study.
@@ -671,7 +675,7 @@ impl Default for Numerics {
             pressure_solver: p.pressure_solver,
             pressure_tolerance: p.pressure_tolerance,
             flow_interval: p.flow_interval,
-            remesh_check_interval: 10,
+            remesh_check_interval: p.remesh_check_interval,
             remesh_every: 0,
             debug_perturb_step: 0,
         }
@@ -698,6 +702,9 @@ impl Numerics {
         }
         if !given("remesh_distance") {
             self.remesh_distance = v.remesh_distance;
+        }
+        if !given("remesh_check_interval") {
+            self.remesh_check_interval = v.remesh_check_interval;
         }
     }
 
@@ -916,6 +923,9 @@ mod tests {
         assert_eq!(fast.numerics.pressure_tolerance, v.pressure_tolerance);
         let r = Scene::parse("[numerics]\npreset = \"reference\"\n", "t").unwrap();
         assert_eq!(r.numerics.dt_safety, Preset::Reference.values().dt_safety);
+        assert_eq!((r.numerics.flow_interval, r.numerics.remesh_check_interval), (1, 1), "the fluid reference setting of docs/accuracy.md");
+        let r5 = Scene::parse("[numerics]\npreset = \"reference\"\nremesh_check_interval = 5\n", "t").unwrap();
+        assert_eq!(r5.numerics.remesh_check_interval, 5, "an explicit key overrides the preset");
         // a resolved scene written out reads back the same
         assert_eq!(Scene::parse(&fast.to_toml().unwrap(), "t").unwrap().numerics, fast.numerics);
         let e = Scene::parse("[numerics]\npreset = \"quick\"\n", "t").unwrap_err();

@@ -19,11 +19,12 @@ pub enum Knob {
     PressureTolerance,
     PressureSolver,
     RemeshDistance,
+    RemeshCheckInterval,
 }
 
 impl Knob {
     /// Every knob, in the order of the tables.
-    pub const ALL: [Knob; 9] = [
+    pub const ALL: [Knob; 10] = [
         Knob::DtSafety,
         Knob::DensityScaling,
         Knob::AdaptiveDtGain,
@@ -33,6 +34,7 @@ impl Knob {
         Knob::PressureTolerance,
         Knob::PressureSolver,
         Knob::RemeshDistance,
+        Knob::RemeshCheckInterval,
     ];
 
     pub fn name(self) -> &'static str {
@@ -46,6 +48,7 @@ impl Knob {
             Knob::PressureTolerance => "pressure_tolerance",
             Knob::PressureSolver => "pressure_solver",
             Knob::RemeshDistance => "remesh_distance",
+            Knob::RemeshCheckInterval => "remesh_check_interval",
         }
     }
 
@@ -70,6 +73,7 @@ impl Knob {
             Knob::PressureTolerance => "numerics.pressure_tolerance with pressure_solver = cg, in [1e-16, 1e-2]",
             Knob::PressureSolver => "numerics.pressure_solver: cholesky | cg",
             Knob::RemeshDistance => "numerics.remesh_distance, fraction of radius_min in (0, 10]",
+            Knob::RemeshCheckInterval => "numerics.remesh_check_interval, an integer in [1, 1000]",
         }
     }
 
@@ -85,6 +89,7 @@ impl Knob {
             Knob::PressureTolerance => &["1e-4", "1e-6", "1e-8", "1e-10", "1e-12"],
             Knob::PressureSolver => &["cholesky", "cg"],
             Knob::RemeshDistance => &["0.02", "0.1", "0.2", "0.5"],
+            Knob::RemeshCheckInterval => &["5", "10", "20"],
         }
     }
 
@@ -101,7 +106,7 @@ impl Knob {
                 "cholesky" | "cg" => Ok(value.to_string()),
                 _ => Err(bad("not a pressure solver")),
             },
-            Knob::FlowInterval => match value.parse::<u32>() {
+            Knob::FlowInterval | Knob::RemeshCheckInterval => match value.parse::<u32>() {
                 Ok(v) if (1..=1000).contains(&v) => Ok(v.to_string()),
                 _ => Err(bad("not a step count")),
             },
@@ -138,6 +143,9 @@ impl Knob {
             }
             Knob::PressureSolver => n.pressure_solver = if value == "cg" { PressureSolver::Cg } else { PressureSolver::Cholesky },
             Knob::RemeshDistance => n.remesh_distance = num()?,
+            Knob::RemeshCheckInterval => {
+                n.remesh_check_interval = value.parse().map_err(|_| Error::input(format!("--knobs remesh_check_interval={value}: not a step count")))?
+            }
         }
         Ok(())
     }

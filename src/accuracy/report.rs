@@ -194,13 +194,14 @@ fn markdown(base: &Scene, rows: &[Row], repeats: u64) -> String {
     let r = crate::presets::REFERENCE;
     let wet = rows.iter().any(|r| r.max_pore_pressure_mpa.is_finite());
     let mut md = format!(
-        "# Accuracy against cost: {}\n\nReference setting: dt_safety {}, flow_interval {}, pressure_solver {}, pressure_tolerance {:e}, remesh_distance {}, density_scaling 1, adaptive_dt_gain 1 (the \"reference\" preset); one knob at a time moves away from it. Errors are signed, in % of the reference{}. Wall time is the case's whole process (specimen generation included) on the threads given, on whatever else the machine was running; peak memory is the process's resident set.\n\n",
+        "# Accuracy against cost: {}\n\nReference setting: dt_safety {}, flow_interval {}, pressure_solver {}, pressure_tolerance {:e}, remesh_distance {}, remesh_check_interval {}, density_scaling 1, adaptive_dt_gain 1 (the \"reference\" preset); one knob at a time moves away from it. Errors are signed, in % of the reference{}. Wall time is the case's whole process (specimen generation included) on the threads given, on whatever else the machine was running; peak memory is the process's resident set.\n\n",
         base.name,
         r.dt_safety,
         r.flow_interval,
         r.pressure_solver.name(),
         r.pressure_tolerance,
         r.remesh_distance,
+        r.remesh_check_interval,
         if wet { "; pore pressures as gauge pressure p - p0" } else { "" }
     );
     if repeats > 1 {

@@ -109,8 +109,8 @@ pub const FAST: PresetValues = PresetValues {
 /// section 2: outside issue 10's 1 % bar for the strain at peak). That offset is the lag of
 /// the exchange (flow_interval 2) and of the geometry (remesh_check_interval 10) together:
 /// with both at 1 it is -0.14 +- 0.56 %, with either alone at 1 about half of it remains, and
-/// the CG tolerance plays no part (1e-12 alone: -1.65 +- 0.53 %). Both at 1 cost 2.4 times
-/// the wall time of the 20 mm run, so the standard values stay.
+/// the CG tolerance plays no part (1e-12 alone: -1.65 +- 0.53 %). Both at 1 cost about 2.4
+/// times the wall time of the 20 mm run, so the standard values stay.
 pub const STANDARD: PresetValues = PresetValues {
     dt_safety: 0.3,
     flow_interval: 2,

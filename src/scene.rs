@@ -619,7 +619,7 @@ pub struct Numerics {
     /// map's case with residual_aperture = 1 mm: tests/stability.rs). A preset key: 10 in
     /// `fast` and `standard`, 1 in `reference`. With 320 realizations of the 20 mm wet specimen,
     /// 1 together with flow_interval 1 removes the standard setting's 1.55 % early strain at
-    /// peak (-0.14 +- 0.56 % of the reference) at 2.4 times the run time; either alone removes
+    /// peak (-0.14 +- 0.56 % of the reference) at about 2.4 times the run time; either alone removes
     /// about half of it (docs/accuracy.md, section 2).
     pub remesh_check_interval: u32,
     /// [steps] >= 0: also rebuild the pore network every this many steps whatever the criterion

@@ -302,17 +302,17 @@ mod tests {
     use super::super::testutil::*;
     use super::*;
 
+    /// Network parameters of a sealed test specimen (residual aperture 1.3 um).
+    fn sealed(alpha: f64, thickness: f64, pore_model: PoreModel) -> NetworkParams {
+        NetworkParams { mesh: MeshParams { alpha, plates: None, open_sides: 0 }, thickness, residual_aperture: 1.3e-6, pore_model }
+    }
+
     #[test]
     fn upwind_transport_moves_the_upstream_fraction_and_conserves_mass() {
         // a 2 x 4 square lattice: three pores in a column joined by two slits; pressures fall
         // from the bottom pore to the top one
         let p = square_lattice(2, 4, 0.2e-3);
-        let np = NetworkParams {
-            mesh: MeshParams { alpha: 0.2e-3, plates: None, open_sides: 0 },
-            thickness: 0.4e-3,
-            residual_aperture: 1.3e-6,
-            pore_model: PoreModel::Merged,
-        };
+        let np = sealed(0.2e-3, 0.4e-3, PoreModel::Merged);
         let net = build_network(&p.packing(), &np).unwrap();
         let cells = CellChannels::of(&net);
         assert_eq!(net.n_cells(), 3);
@@ -363,12 +363,7 @@ mod tests {
         // triangle cells of a jittered packing (thousands of cells), pressures at random with
         // ties (a quarter of the cells share one value, so some channels carry nothing)
         let pk = hex_packing(12e-3, 12e-3, 0.4e-3, 0.125e-3, 0.25e-3, 0.03e-3, 1.05, &[], 7);
-        let np = NetworkParams {
-            mesh: MeshParams { alpha: 0.4e-3, plates: None, open_sides: 0 },
-            thickness: 0.5e-3,
-            residual_aperture: 1.3e-6,
-            pore_model: PoreModel::Triangle,
-        };
+        let np = sealed(0.4e-3, 0.5e-3, PoreModel::Triangle);
         let net = build_network(&pk.packing(), &np).unwrap();
         let nc = net.n_cells();
         assert!(nc > 1000, "{nc} cells");

@@ -166,23 +166,25 @@ impl FluidState {
             let mut s = [0.0, 0.0, f64::NEG_INFINITY, 0.0, 0.0];
             // the walls move first, over the whole chunk: the closure loop below then runs
             // without a call per cell (each cell's arithmetic is the same either way)
+            // the chunk's views of the per-cell arrays, all of its length (no bounds checks in
+            // the loops)
+            let (first, m) = (k * chunks::FLUID, v.len());
+            let (kind, floor) = (&kind[first..first + m], &floor[first..first + m]);
+            let (mw, ma, p, cav) = (&mut mw[..m], &mut ma[..m], &mut p[..m], &mut cav[..m]);
             if let Some((vx, vy, pv, dt)) = motion {
-                let first = k * chunks::FLUID;
-                let kind = &kind[first..first + v.len()];
-                forces::cell_rates(net, first, v.len(), vx, vy, pv, |q, rate| {
+                forces::cell_rates(net, first, m, vx, vy, pv, |q, rate| {
                     if kind[q] != RESERVOIR {
                         v[q] += dt * rate;
                     }
                 });
             }
-            for q in 0..v.len() {
-                let c = k * chunks::FLUID + q;
-                if kind[c] == RESERVOIR {
+            for q in 0..m {
+                if kind[q] == RESERVOIR {
                     p[q] = e.p0;
                     continue;
                 }
-                let veff = v[q].max(floor[c]);
-                if kind[c] == DRAINED {
+                let veff = v[q].max(floor[q]);
+                if kind[q] == DRAINED {
                     let (w0, a0) = (mw[q], ma[q]);
                     let (w1, a1) =
                         if fp.phases == Phases::Water { (veff * e.rho_w(e.p0), 0.0) } else { drained_content(&e, w0.max(0.0), a0.max(0.0), veff, fp.inflow) };

@@ -102,8 +102,8 @@ fn explicit(
     next.resize(nc, 0.0);
     // max is exact and order independent. The first cell over the limit decides (the
     // implicit sweep then runs, and these masses are dropped): its chunk stops there and the
-    // chunks not yet started skip, which changes nothing but the time (the triangle model's
-    // small cells go over it at most exchanges).
+    // chunks not yet started skip, which changes nothing but the time (with triangle cells a
+    // third of the exchanges go implicit).
     let over = std::sync::atomic::AtomicBool::new(false);
     let worst = chunks::map(super::parallel(nc), chunks::FLUID, &mut next[..], |q, out| {
         if over.load(std::sync::atomic::Ordering::Relaxed) {

@@ -123,6 +123,7 @@ impl Knob {
     /// Sets the knob to a (canonical) value in a copy of the reference scene.
     pub fn apply(self, scene: &mut Scene, value: &str) -> Result<()> {
         let num = || value.parse::<f64>().map_err(|_| Error::input(format!("--knobs {}={value}: not a number", self.name())));
+        let steps = || value.parse::<u32>().map_err(|_| Error::input(format!("--knobs {}={value}: not a step count", self.name())));
         let n = &mut scene.numerics;
         match self {
             Knob::DtSafety => n.dt_safety = num()?,
@@ -136,16 +137,14 @@ impl Knob {
                 s.thickness *= f; // 0 (the mean diameter) stays 0 and follows the radii
             }
             Knob::PoreModel => scene.fluid.pore_model = if value == "triangle" { PoreModel::Triangle } else { PoreModel::Merged },
-            Knob::FlowInterval => n.flow_interval = value.parse().map_err(|_| Error::input(format!("--knobs flow_interval={value}: not a step count")))?,
+            Knob::FlowInterval => n.flow_interval = steps()?,
             Knob::PressureTolerance => {
                 n.pressure_solver = PressureSolver::Cg;
                 n.pressure_tolerance = num()?;
             }
             Knob::PressureSolver => n.pressure_solver = if value == "cg" { PressureSolver::Cg } else { PressureSolver::Cholesky },
             Knob::RemeshDistance => n.remesh_distance = num()?,
-            Knob::RemeshCheckInterval => {
-                n.remesh_check_interval = value.parse().map_err(|_| Error::input(format!("--knobs remesh_check_interval={value}: not a step count")))?
-            }
+            Knob::RemeshCheckInterval => n.remesh_check_interval = steps()?,
         }
         Ok(())
     }

@@ -164,13 +164,13 @@ impl FluidState {
         let e = fp.eos;
         let one = |k: usize, (v, mw, ma, p, cav): (&mut [f64], &mut [f64], &mut [f64], &mut [f64], &mut [u32])| -> Partial {
             let mut s = [0.0, 0.0, f64::NEG_INFINITY, 0.0, 0.0];
-            // the walls move first, over the whole chunk: the closure loop below then runs
-            // without a call per cell (each cell's arithmetic is the same either way)
             // the chunk's views of the per-cell arrays, all of its length (no bounds checks in
             // the loops)
             let (first, m) = (k * chunks::FLUID, v.len());
             let (kind, floor) = (&kind[first..first + m], &floor[first..first + m]);
             let (mw, ma, p, cav) = (&mut mw[..m], &mut ma[..m], &mut p[..m], &mut cav[..m]);
+            // the walls move first, over the whole chunk: the closure loop below then runs
+            // without a call per cell (each cell's arithmetic is the same either way)
             if let Some((vx, vy, pv, dt)) = motion {
                 forces::cell_rates(net, first, m, vx, vy, pv, |q, rate| {
                     if kind[q] != RESERVOIR {

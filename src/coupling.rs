@@ -223,9 +223,11 @@ impl Coupling {
     pub fn rebuild(&self, s: &mut State) -> Result<(), String> {
         let level = self.broken_level(s);
         let plates = Coupling::plate_ys(s);
-        let net = self.network(s)?;
+        // the old network's triangle keys (for the transfer) while the new network is built:
+        // the triangulation is serial, so a second thread is free for them
+        let (net, old_keys) = rayon::join(|| self.network(s), || crate::fluid::remesh::triangle_keys(&s.fluid.network));
         let p = &s.particles;
-        s.fluid.remesh(net, &p.x, &p.y, &p.radius, plates, level, &self.fluid);
+        s.fluid.remesh(net?, &old_keys, &p.x, &p.y, &p.radius, plates, level, &self.fluid);
         Ok(())
     }
 

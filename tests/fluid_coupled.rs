@@ -314,9 +314,10 @@ fn remesh_keeps_cell_pressures_continuous() {
     let p = &s.particles;
     // rebuild the network from the moved particles
     let net = coupling.network(s).unwrap();
-    let w = mesofrac::fluid::transfer_weights(&old.network, &net, &p.x, &p.y, &p.radius, plates);
+    let keys = mesofrac::fluid::triangle_keys(&old.network);
+    let w = mesofrac::fluid::transfer_weights(&keys, &old.network, &net, &p.x, &p.y, &p.radius, plates);
     let (x, y, r) = (p.x.clone(), p.y.clone(), p.radius.clone());
-    s.fluid.remesh(net, &x, &y, &r, plates, old.broken_ref, &coupling.fluid);
+    s.fluid.remesh(net, &keys, &x, &y, &r, plates, old.broken_ref, &coupling.fluid);
     let new = &s.fluid;
     // expected: per new cell, the mix of its sources in the transfer's proportions
     let nold = old.network.n_cells();

@@ -306,8 +306,8 @@ fn canonical_triangles(raw: &[RawFace], pairs: &[[u32; 2]], pv: &PlateVertices, 
     for (k, o) in order.iter().enumerate() {
         rank[o.1 as usize] = k as u32;
     }
-    let tri: Vec<[u32; 3]> = order.iter().map(|o| o.0).collect();
-    let tri_nbr: Vec<[u32; 3]> = order.iter().map(|o| raw[o.1 as usize].1.map(|f| if f == NONE { NONE } else { rank[f as usize] })).collect();
+    let tri: Vec<[u32; 3]> = order.par_iter().map(|o| o.0).collect();
+    let tri_nbr: Vec<[u32; 3]> = order.par_iter().map(|o| raw[o.1 as usize].1.map(|f| if f == NONE { NONE } else { rank[f as usize] })).collect();
     let tri_constraint: Vec<[u32; 3]> = order
         .par_iter()
         .map(|o| {

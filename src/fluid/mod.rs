@@ -134,6 +134,6 @@ pub use network::{CHANNEL_S2S, CHANNEL_T2T, Network, NetworkParams, PoreModel, b
 pub use params::{Boundary, Distribution, FluidParams, Inflow, Phases};
 pub use permeability::{FlowAxis, PermeabilityResult, calibrate_w0, permeability};
 pub use pressure::{LinearSolver, SolveInfo, SpdSolver};
-pub use remesh::{transfer, transfer_weights};
+pub use remesh::{TriangleKeys, transfer, transfer_weights, triangle_keys};
 pub use state::FluidState;
 pub use step::{ApertureScratch, StepInfo, StepScratch};

@@ -597,7 +597,15 @@ type ChannelRec = (u32, u32, u32, u32, f64, f64, f64, [u32; 2]);
 
 /// S2S and T2T channels between the cells of kept triangles; the S2S of outline contacts on
 /// open sides go to `reservoir(side)`.
-fn channels(m: &Mesh, p: &Packing, np: &NetworkParams, kt: &Kept, cell: &[u32], res_side: &[[u32; 3]], reservoir: &dyn Fn(u32) -> u32) -> Vec<ChannelRec> {
+fn channels(
+    m: &Mesh,
+    p: &Packing,
+    np: &NetworkParams,
+    kt: &Kept,
+    cell: &[u32],
+    res_side: &[[u32; 3]],
+    reservoir: &(dyn Fn(u32) -> u32 + Sync),
+) -> Vec<ChannelRec> {
     let mut ch: Vec<ChannelRec> = Vec::new();
     let centroid = |t: usize| {
         let c = m.corners(t);
@@ -656,8 +664,9 @@ pub fn network_from_mesh(m: &Mesh, p: &Packing, np: &NetworkParams) -> Network {
         })
         .collect();
     let fluid: Vec<f64> = areas.iter().map(|a| a.1).collect();
-    let (cell, npore) = assign_cells(m, &kt, np.pore_model, &fluid);
-    let (flags, res_side) = boundary_flags(m, &kt);
+    // the pieces below that do not need each other's results run side by side (each keeps its
+    // own serial order, so the network is the same on any number of threads)
+    let ((cell, npore), (flags, res_side)) = rayon::join(|| assign_cells(m, &kt, np.pore_model, &fluid), || boundary_flags(m, &kt));
     // reservoirs: one per open side that an outline contact opens to, after the pore cells
     let used: u32 = res_side.iter().flatten().fold(0, |a, &s| a | s) & np.mesh.open_sides;
     let sides: Vec<u32> = (0..4).map(|s| 1u32 << s).filter(|s| used & s != 0).collect();
@@ -682,7 +691,13 @@ pub fn network_from_mesh(m: &Mesh, p: &Packing, np: &NetworkParams) -> Network {
 
     (net.tri_area0, net.tri_fluid_area) = areas.into_iter().unzip();
     cell_geometry(&mut net, m, &kt, &flags, npore, &sides);
-    let ch = channels(m, p, np, &kt, &cell, &res_side, &reservoir);
+    let ((ch, edge_records), ()) = rayon::join(
+        || rayon::join(|| channels(m, p, np, &kt, &cell, &res_side, &reservoir), || edges(m)),
+        || {
+            let sweep_cell = sweeps(&mut net, &kt);
+            walls(&mut net, m, &sweep_cell);
+        },
+    );
     for &(a, b, kind, key, w, l, open, verts) in &ch {
         net.channel_cells.push([a, b]);
         net.channel_width.push(w);
@@ -696,9 +711,7 @@ pub fn network_from_mesh(m: &Mesh, p: &Packing, np: &NetworkParams) -> Network {
     net.s2s_by_pair = (0..net.channel_kind.len() as u32).filter(|&c| net.channel_kind[c as usize] == CHANNEL_S2S).collect();
     net.s2s_by_pair.sort_by_key(|&c| (net.channel_vertices[c as usize], c));
     reservoir_volumes(&mut net, npore);
-    let sweep_cell = sweeps(&mut net, &kt);
-    walls(&mut net, m, &sweep_cell);
-    edges(&mut net, m);
+    (net.edge_pairs, net.edge_barrier, net.edge_gap0) = edge_records;
     let (x, y, r) = (&m.vx[..m.n_particles as usize], &m.vy[..m.n_particles as usize], &m.vr[..m.n_particles as usize]);
     update_geometry(&mut net, x, y, r, [m.bbox[2], m.bbox[3]]);
     net
@@ -859,9 +872,12 @@ fn sweeps(net: &mut Network, kt: &Kept) -> Vec<u32> {
     cells
 }
 
+/// The network's edge arrays (`edge_pairs`, `edge_barrier`, `edge_gap0`).
+type EdgeArrays = (Vec<[u32; 2]>, Vec<u32>, Vec<f64>);
+
 /// Particle-particle edges of the mesh (kept and exterior triangles) with their contact status
 /// and gap at the mesh.
-fn edges(net: &mut Network, m: &Mesh) {
+fn edges(m: &Mesh) -> EdgeArrays {
     let n = m.n_particles;
     let mut e: Vec<([u32; 2], u32, f64)> = Vec::new();
     for t in 0..m.tri.len() {
@@ -883,9 +899,7 @@ fn edges(net: &mut Network, m: &Mesh) {
     // by pair, the highest status first; keep one record per pair
     e.par_sort_unstable_by(|x, y| x.0.cmp(&y.0).then(y.1.cmp(&x.1)));
     e.dedup_by(|x, y| x.0 == y.0);
-    net.edge_pairs = e.iter().map(|x| x.0).collect();
-    net.edge_barrier = e.iter().map(|x| x.1).collect();
-    net.edge_gap0 = e.iter().map(|x| x.2).collect();
+    (e.iter().map(|x| x.0).collect(), e.iter().map(|x| x.1).collect(), e.iter().map(|x| x.2).collect())
 }
 
 /// Stable counting sort of `items` by `key(item)` in 0..nkeys.

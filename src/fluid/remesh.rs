@@ -40,9 +40,14 @@ fn vertex_key(net: &Network, v: u32) -> u64 {
     }
 }
 
-/// Kept triangles of a network keyed by their sorted vertex keys, sorted.
-fn keyed(net: &Network) -> Vec<([u64; 3], u32)> {
-    let mut k: Vec<([u64; 3], u32)> = (0..net.tri_vertex.len())
+/// Kept triangles of a network, each as (its sorted vertex keys, its index), sorted: the order
+/// in which the transfer matches the triangles of two networks.
+pub type TriangleKeys = Vec<([u64; 3], u32)>;
+
+/// The [`TriangleKeys`] of a network (no two entries equal, so the sort has one outcome).
+pub fn triangle_keys(net: &Network) -> TriangleKeys {
+    let mut k: TriangleKeys = (0..net.tri_vertex.len())
+        .into_par_iter()
         .map(|t| {
             let mut key = net.tri_vertex[t].map(|v| vertex_key(net, v));
             key.sort_unstable();
@@ -54,9 +59,12 @@ fn keyed(net: &Network) -> Vec<([u64; 3], u32)> {
 }
 
 /// (old cell, new cell, weight) of the transfer from `old` to `new` at the configuration
-/// (x, y, r, plates), sorted by (old cell, new cell) with equal pairs summed.
-pub fn transfer_weights(old: &Network, new: &Network, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2]) -> Vec<(u32, u32, f64)> {
-    let (ko, kn) = (keyed(old), keyed(new));
+/// (x, y, r, plates), sorted by (old cell, new cell) with equal pairs summed. `old_keys` are
+/// `triangle_keys(old)` (computed by the caller, which can do it while `new` is built).
+#[allow(clippy::too_many_arguments)]
+pub fn transfer_weights(old_keys: &TriangleKeys, old: &Network, new: &Network, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2]) -> Vec<(u32, u32, f64)> {
+    assert_eq!(old_keys.len(), old.tri_vertex.len(), "transfer_weights: keys of another network");
+    let (ko, kn) = (old_keys, triangle_keys(new));
     let mut entries: Vec<(u32, u32, f64)> = Vec::new();
     let (mut uo, mut un): (Vec<u32>, Vec<u32>) = (Vec::new(), Vec::new());
     let (mut i, mut j) = (0, 0);

@@ -195,10 +195,20 @@ impl FluidState {
     /// Replace the network by `new` (built from the current configuration x, y, r, plates),
     /// moving the phase masses conservatively; volumes restart from the new mesh volumes (the
     /// same geometry the old walls followed); a cell that received content from a cavitated
-    /// cell holds vapour.
+    /// cell holds vapour. `old_keys` are `remesh::triangle_keys` of the current network.
     #[allow(clippy::too_many_arguments)]
-    pub fn remesh(&mut self, new: Network, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2], broken_now: u64, fp: &FluidParams) {
-        let weights = remesh::transfer_weights(&self.network, &new, x, y, r, plates);
+    pub fn remesh(
+        &mut self,
+        new: Network,
+        old_keys: &remesh::TriangleKeys,
+        x: &[f64],
+        y: &[f64],
+        r: &[f64],
+        plates: [f64; 2],
+        broken_now: u64,
+        fp: &FluidParams,
+    ) {
+        let weights = remesh::transfer_weights(old_keys, &self.network, &new, x, y, r, plates);
         let veff: Vec<f64> = self.volume.iter().zip(&self.volume_floor).map(|(v, f)| v.max(*f)).collect();
         let drained = fp.boundary == Boundary::Drained;
         let moved = remesh::transfer(&self.network, &new, &weights, &[&self.water_mass, &self.air_mass], &veff, &self.cavitated, drained);
@@ -435,7 +445,7 @@ mod tests {
             }
             if remesh_every > 0 && (s + 1) % remesh_every == 0 {
                 let net = build_network(&p.packing(), &npar).unwrap();
-                st.remesh(net, &p.x, &p.y, &p.r, [0.0, 0.0], 0, &fp);
+                st.remesh(net, &remesh::triangle_keys(&st.network), &p.x, &p.y, &p.r, [0.0, 0.0], 0, &fp);
             }
         }
         (st, m0)

@@ -12,7 +12,8 @@
 //! Vertices: particle centres first (vertex v = particle v, radius r_v), then the plate
 //! vertices (radius 0): for each plate, the projection of every particle near it (x_i, y_plate)
 //! and the two ends of the plate beyond the specimen. Constraints: every contact (i, j) of the
-//! packing, and (i, projection of i) for a particle touching a plate.
+//! packing, and (i, projection of i) for a particle touching a plate, inserted in that order;
+//! a contact that crosses one inserted before it is skipped (`Mesh::skipped_contacts`).
 //!
 //! Exterior: triangles reachable from the hull across edges whose gap (centre distance minus
 //! both radii) exceeds `MeshParams::alpha` and that are not constraints.
@@ -22,6 +23,7 @@
 
 use super::geom;
 use rayon::prelude::*;
+use spade::handles::FixedVertexHandle;
 use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation};
 
 /// No neighbour / no owner.
@@ -258,11 +260,21 @@ type RawFace = ([u32; 3], [u32; 3], [bool; 3]);
 fn triangulate(v: &Vertices, n: usize) -> Result<(Vec<RawFace>, Vec<[u32; 2]>), String> {
     let nv = v.vx.len();
     let pts: Vec<Point2<f64>> = (0..nv).map(|k| Point2::new(v.vx[k], v.vy[k])).collect();
-    let mut conflicts: Vec<[usize; 2]> = Vec::new();
-    let cdt = ConstrainedDelaunayTriangulation::<Point2<f64>>::try_bulk_load_cdt(pts, v.constraints.clone(), |e| conflicts.push(e))
+    // the vertices alone first (spade's bulk load without constraints keeps the vertex
+    // indices), then the constraints one at a time in the packing's order (contacts sorted by
+    // pair, then plate contacts); a constraint crossing one inserted before it is skipped.
+    // Loading the constraints with the vertices (`try_bulk_load_cdt` with edges) gives the same
+    // triangulation but costs a third more: it keeps the partial hull convex while edges remain
+    let mut cdt = ConstrainedDelaunayTriangulation::<Point2<f64>>::try_bulk_load_cdt(pts, Vec::new(), |_| {})
         .map_err(|e| format!("Delaunay triangulation failed: {e:?}"))?;
     if cdt.num_vertices() != nv {
         return Err(format!("{} of {nv} mesh vertices coincide (two particles at one point)", nv - cdt.num_vertices()));
+    }
+    let mut conflicts: Vec<[usize; 2]> = Vec::new();
+    for &[a, b] in &v.constraints {
+        if cdt.try_add_constraint(FixedVertexHandle::from_index(a), FixedVertexHandle::from_index(b)).is_empty() {
+            conflicts.push([a, b]);
+        }
     }
     let mut skipped: Vec<[u32; 2]> = conflicts.iter().filter(|e| e[0] < n && e[1] < n).map(|e| [e[0].min(e[1]) as u32, e[0].max(e[1]) as u32]).collect();
     skipped.sort_unstable();
@@ -401,5 +413,20 @@ mod tests {
         // a plate vertex (radius 0) takes no sector
         let a = fluid_area(&c, [r, r, 0.0]);
         assert!((a - (3f64.sqrt() - geom::PI / 3.0)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_contact_crossing_an_earlier_one_is_skipped() {
+        // a rhombus: Delaunay takes the short diagonal 1-3; the contact 0-2 (first in pair
+        // order) must flip it to the long one, and the contact 1-3 then crosses it
+        let (x, y, r) = (vec![-2.0, 0.0, 2.0, 0.0], vec![0.0, -1.0, 0.0, 1.0], vec![0.5; 4]);
+        let pairs = [[0, 2], [1, 3]];
+        let p = Packing { x: &x, y: &y, r: &r, pairs: &pairs, bonded: &[true, true], opening: &[0.0, 0.0] };
+        let m = build_mesh(&p, &MeshParams::from_radii(0.5, 0.5, None)).unwrap();
+        assert_eq!(m.skipped_contacts, vec![[1, 3]]);
+        let edge = |a: u32, b: u32| m.tri.iter().any(|t| (0..3).any(|k| (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3])) == (a, b)));
+        assert!(edge(0, 2) && !edge(1, 3));
+        let tags: Vec<u32> = m.tri_constraint.iter().flatten().copied().collect();
+        assert!(tags.contains(&0) && !tags.contains(&1), "{tags:?}");
     }
 }

@@ -939,6 +939,36 @@ mod tests {
     }
 
     #[test]
+    fn preset_keys_are_the_keys_apply_preset_fills() {
+        // every field a preset sets holds a value no preset has (the solver: not the fast one's)
+        let fast = Preset::Fast.values();
+        let other = if fast.pressure_solver == PressureSolver::Cg { PressureSolver::Cholesky } else { PressureSolver::Cg };
+        let start = Numerics {
+            preset: Preset::Fast,
+            dt_safety: 0.123,
+            flow_interval: 77,
+            pressure_solver: other,
+            pressure_tolerance: 1.23e-5,
+            remesh_distance: 0.0123,
+            remesh_check_interval: 77,
+            ..Numerics::default()
+        };
+        let table = |n: &Numerics| toml::Table::try_from(n).unwrap();
+        let mut n = start.clone();
+        n.apply_preset(&crate::presets::KEYS);
+        assert_eq!(n, start, "apply_preset fills a key that presets::KEYS does not name");
+        // each key of the list, left out of the explicit ones, fills the field of its name alone
+        for k in crate::presets::KEYS {
+            let explicit: Vec<&str> = crate::presets::KEYS.iter().copied().filter(|&q| q != k).collect();
+            let mut n = start.clone();
+            n.apply_preset(&explicit);
+            let (a, b) = (table(&start), table(&n));
+            let changed: Vec<&String> = a.keys().filter(|q| a[q.as_str()] != b[q.as_str()]).collect();
+            assert_eq!(changed, vec![k], "presets::KEYS and apply_preset disagree on {k}");
+        }
+    }
+
+    #[test]
     fn fluid_mechanism_keys_default_off_and_are_checked() {
         let s = Scene::parse("", "t").unwrap();
         assert!(!s.fluid.lubrication);

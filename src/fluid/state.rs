@@ -4,7 +4,7 @@
 use super::forces;
 use super::network::{self, Network};
 use super::params::{Boundary, Distribution, FluidParams, Inflow, Phases};
-use super::remesh;
+use super::remesh::{self, TriangleKeys};
 
 /// Initial water fraction of each cell for saturation `sw` of the whole pore volume (cells
 /// with `pore[c]` false take no part).
@@ -195,19 +195,9 @@ impl FluidState {
     /// Replace the network by `new` (built from the current configuration x, y, r, plates),
     /// moving the phase masses conservatively; volumes restart from the new mesh volumes (the
     /// same geometry the old walls followed); a cell that received content from a cavitated
-    /// cell holds vapour. `old_keys` are `remesh::triangle_keys` of the current network.
+    /// cell holds vapour. `old_keys` are the current network's `remesh::triangle_keys`.
     #[allow(clippy::too_many_arguments)]
-    pub fn remesh(
-        &mut self,
-        new: Network,
-        old_keys: &remesh::TriangleKeys,
-        x: &[f64],
-        y: &[f64],
-        r: &[f64],
-        plates: [f64; 2],
-        broken_now: u64,
-        fp: &FluidParams,
-    ) {
+    pub fn remesh(&mut self, new: Network, old_keys: &TriangleKeys, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2], broken_now: u64, fp: &FluidParams) {
         let weights = remesh::transfer_weights(old_keys, &self.network, &new, x, y, r, plates);
         let veff: Vec<f64> = self.volume.iter().zip(&self.volume_floor).map(|(v, f)| v.max(*f)).collect();
         let drained = fp.boundary == Boundary::Drained;

@@ -111,8 +111,9 @@ impl Coupling {
     #[inline(never)]
     pub fn update_apertures(s: &mut State, w: &mut ApertureScratch) {
         let net = &s.fluid.network;
-        if w.slot.len() != net.n_channels() || w.by_pair != net.s2s_by_pair {
-            w.slot = net.s2s_slots();
+        if w.channels != net.n_channels() || w.by_pair != net.s2s_by_pair {
+            w.s2s = net.s2s_in_channel_order();
+            w.channels = net.n_channels();
             w.by_pair.clone_from(&net.s2s_by_pair);
         }
         let (open, hint) = (&mut w.open, &mut w.hint);
@@ -147,7 +148,7 @@ impl Coupling {
                 };
             }
         });
-        net.set_s2s_openings(&w.slot, open);
+        net.set_s2s_openings(&w.s2s, open);
     }
 
     fn plates(s: &State) -> Option<[f64; 2]> {

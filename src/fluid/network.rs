@@ -193,27 +193,32 @@ impl Network {
         self.channel_width[c] = w;
         self.channel_conductance[c] = conductance(w, self.thickness, self.channel_length[c]);
     }
-    /// Per channel c, the slot of [`Network::s2s_by_pair`] that lists it (`u32::MAX` for T2T
-    /// channels): the inverse of that list.
-    pub fn s2s_slots(&self) -> Vec<u32> {
-        crate::csr::positions(&self.s2s_by_pair, self.n_channels())
+    /// The S2S channels in channel order, each as (channel c, the slot of
+    /// [`Network::s2s_by_pair`] that lists it).
+    pub fn s2s_in_channel_order(&self) -> Vec<[u32; 2]> {
+        let slot = crate::csr::positions(&self.s2s_by_pair, self.n_channels());
+        (0..self.n_channels() as u32).filter(|&c| slot[c as usize] != u32::MAX).map(|c| [c, slot[c as usize]]).collect()
     }
-    /// Every S2S channel c takes the opening `opening[slot[c]]` (m), when it changed, with the
-    /// width w0 + opening and its cubic-law conductance: in channel order, one channel per slot,
-    /// in fixed chunks (parallel on large networks). `slot` is [`Network::s2s_slots`];
-    /// `opening` is in pair order.
-    pub fn set_s2s_openings(&mut self, slot: &[u32], opening: &[f64]) {
+    /// Every S2S channel c takes the opening `opening[k]` (m), (c, k) in `s2s`, when it
+    /// changed, with the width w0 + opening and its cubic-law conductance: one write per
+    /// channel, in fixed chunks of channels (parallel on large networks), each chunk over its
+    /// own S2S channels only (with triangle cells most channels are T2T, and a test per
+    /// channel of which kind it is was a coin toss). `s2s` is
+    /// [`Network::s2s_in_channel_order`]; `opening` is in pair order.
+    pub fn set_s2s_openings(&mut self, s2s: &[[u32; 2]], opening: &[f64]) {
         let n = self.n_channels();
         let (w0, t, length) = (self.residual_aperture, self.thickness, &self.channel_length);
         let arrays = (&mut self.channel_opening[..], &mut self.channel_width[..], &mut self.channel_conductance[..]);
         crate::chunks::map(super::parallel(n), crate::chunks::FLUID, arrays, |q, (o, w, g)| {
-            for (e, (o, (w, g))) in o.iter_mut().zip(w.iter_mut().zip(g.iter_mut())).enumerate() {
-                let c = q * crate::chunks::FLUID + e;
-                let k = slot[c];
-                if k != u32::MAX && *o != opening[k as usize] {
-                    *o = opening[k as usize];
-                    *w = w0 + *o;
-                    *g = conductance(*w, t, length[c]);
+            let c0 = q * crate::chunks::FLUID;
+            let from = s2s.partition_point(|e| (e[0] as usize) < c0);
+            let to = from + s2s[from..].partition_point(|e| (e[0] as usize) < c0 + o.len());
+            for &[c, k] in &s2s[from..to] {
+                let (e, open) = (c as usize - c0, opening[k as usize]);
+                if o[e] != open {
+                    o[e] = open;
+                    w[e] = w0 + open;
+                    g[e] = conductance(w[e], t, length[c as usize]);
                 }
             }
         });

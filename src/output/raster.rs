@@ -383,6 +383,9 @@ impl Canvas {
             let mut encoder = png::Encoder::new(w, self.width, self.height);
             encoder.set_color(png::ColorType::Rgb);
             encoder.set_depth(png::BitDepth::Eight);
+            // fdeflate's fast mode: the pictures of a run in a third of the time of the default
+            // (0.33 -> 0.10 s for the five of dry_100), files about 40 % larger
+            encoder.set_compression(png::Compression::Fast);
             let mut writer = encoder.write_header()?;
             writer.write_image_data(self.pixels.as_flattened())?;
             writer.finish()?;

@@ -15,9 +15,11 @@ the mean stress and mean pore-pressure curves up to the reference's peak and up 
         --case default= --case fi4="flow_interval=4" --jobs 2
 
 Runs are `mesofrac run CASE.toml --out DIR --threads 1 --quiet`; a finished run (DIR/summary.json)
-is not redone. Needs a release build (`cargo build --release`) or --exe.
+is not redone. Needs a release build (`cargo build --release`) or --exe. Each run keeps its
+replay/ (about 23 MB at 20 mm); `--drop-replays` deletes it once the run has finished (the table
+needs only summary.json and curve.csv), for studies of hundreds of runs.
 """
-import argparse, csv, json, math, os, re, subprocess, sys
+import argparse, csv, json, math, os, re, shutil, subprocess, sys
 from concurrent.futures import ThreadPoolExecutor
 
 
@@ -73,6 +75,7 @@ def main():
     ap.add_argument('--step', type=float, default=1e-4, help='relative dt_safety change between realizations')
     ap.add_argument('--dt-safety', type=float, default=0.3)
     ap.add_argument('--jobs', type=int, default=2)
+    ap.add_argument('--drop-replays', action='store_true', help="delete each finished run's replay/ (keeps summary.json, curve.csv, pictures)")
     ap.add_argument('--exe', default=os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'target', 'release', 'mesofrac'))
     a = ap.parse_args()
     base = open(a.scene).read()
@@ -100,6 +103,8 @@ def main():
             r = subprocess.run([a.exe, 'run', run + '.toml', '--out', run, '--threads', '1', '--quiet'], capture_output=True, text=True)
             if r.returncode != 0:
                 raise SystemExit(f'fluid_reference_study: {run} failed (exit {r.returncode}): {r.stderr.strip()}')
+        if a.drop_replays:
+            shutil.rmtree(os.path.join(run, 'replay'), ignore_errors=True)
 
     with ThreadPoolExecutor(a.jobs) as pool:
         list(pool.map(one, runs))

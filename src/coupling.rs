@@ -111,9 +111,8 @@ impl Coupling {
     #[inline(never)]
     pub fn update_apertures(s: &mut State, w: &mut ApertureScratch) {
         let net = &s.fluid.network;
-        if w.channels != net.n_channels() || w.by_pair != net.s2s_by_pair {
+        if w.by_pair != net.s2s_by_pair {
             w.s2s = net.s2s_in_channel_order();
-            w.channels = net.n_channels();
             w.by_pair.clone_from(&net.s2s_by_pair);
         }
         let (open, hint) = (&mut w.open, &mut w.hint);

@@ -194,10 +194,11 @@ impl Network {
         self.channel_conductance[c] = conductance(w, self.thickness, self.channel_length[c]);
     }
     /// The S2S channels in channel order, each as (channel c, the slot of
-    /// [`Network::s2s_by_pair`] that lists it).
+    /// [`Network::s2s_by_pair`] that lists it): that list inverted (each channel is in it once).
     pub fn s2s_in_channel_order(&self) -> Vec<[u32; 2]> {
-        let slot = crate::csr::positions(&self.s2s_by_pair, self.n_channels());
-        (0..self.n_channels() as u32).filter(|&c| slot[c as usize] != u32::MAX).map(|c| [c, slot[c as usize]]).collect()
+        let mut s2s: Vec<[u32; 2]> = self.s2s_by_pair.iter().enumerate().map(|(k, &c)| [c, k as u32]).collect();
+        s2s.sort_unstable();
+        s2s
     }
     /// Every S2S channel c takes the opening `opening[k]` (m), (c, k) in `s2s`, when it
     /// changed, with the width w0 + opening and its cubic-law conductance: one write per

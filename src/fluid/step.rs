@@ -77,11 +77,10 @@ pub struct ApertureScratch {
     /// Per S2S channel in pair order: the index of its interaction at the last update
     /// (u32::MAX: none), a guess checked before use.
     pub hint: Vec<u32>,
-    /// `Network::s2s_in_channel_order` of a network of `channels` channels whose
-    /// `s2s_by_pair` is `by_pair` (compared in full at every update: the map is then exactly
+    /// `Network::s2s_in_channel_order` of a network whose `s2s_by_pair` is `by_pair` (the list
+    /// depends on nothing else; compared in full at every update: the map is then exactly
     /// current).
     pub(crate) s2s: Vec<[u32; 2]>,
-    pub(crate) channels: usize,
     pub(crate) by_pair: Vec<u32>,
 }
 

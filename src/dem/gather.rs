@@ -57,20 +57,23 @@ pub struct ForceInputs<'a> {
     pub external: Option<External<'a>>,
 }
 
-/// Force and torque on particle q (contacts in CSR order, then plates, then external), and its
+/// Force and torque on particle q, whose adjacency entries are `own` (`Adjacency::of(q)`;
+/// contacts in CSR order, then plates, then external), and its
 /// contribution to the plate totals. `phase` gives the particle's stored phase code
 /// (`Particles::phase`, decoded by [`Phase::of_code`]); it is read only when the particle
 /// touches a plate, so the pass over the particles does not stream the phase array.
 #[inline(always)]
-pub fn particle_force(q: usize, y: f64, r: f64, phase: impl Fn() -> u32, inp: &ForceInputs<'_>) -> ([f64; 3], PlateForces) {
+pub fn particle_force(q: usize, own: &[u32], y: f64, r: f64, phase: impl Fn() -> u32, inp: &ForceInputs<'_>) -> ([f64; 3], PlateForces) {
     let (mut sx, mut sy, mut st) = (0.0, 0.0, 0.0);
-    for &e in inp.adj.of(q) {
-        let c = &inp.pair[(e & !SIDE_J) as usize];
-        // branch-free side selection; x + (-1 * c) == x - c exactly
+    let pair = inp.pair;
+    for &e in own {
+        let c = &pair[(e & !SIDE_J) as usize];
+        // branch-free side selection: j gets the force's negation, its sign bit flipped
+        // (x + (-c) == x - c exactly, the same bits as the old multiply by -1)
         let side_j = (e >> 31) as usize;
-        let sgn = 1.0 - 2.0 * side_j as f64;
-        sx += sgn * c[0];
-        sy += sgn * c[1];
+        let flip = (side_j as u64) << 63;
+        sx += f64::from_bits(c[0].to_bits() ^ flip);
+        sy += f64::from_bits(c[1].to_bits() ^ flip);
         st += c[2 + side_j];
     }
     let mut pf = PlateForces::default();

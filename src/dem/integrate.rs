@@ -68,10 +68,12 @@ pub fn integrate(p: &mut Particles, bodies: &mut [Body], inp: &ForceInputs<'_>, 
         let (ffx, ffy, ftq) = (&mut ffx[..m], &mut ffy[..m], &mut ftq[..m]);
         let (mass, inertia, fixity, clump) = (&mass[base..base + m], &inertia[base..base + m], &fixity[base..base + m], &clump[base..base + m]);
         let (phase, x_ref, y_ref) = (&phase[base..base + m], &x_ref[base..base + m], &y_ref[base..base + m]);
+        // the chunk's adjacency offsets and the lists, cut once
+        let (start, entries) = (&inp.adj.start[base..=base + m], &inp.adj.entries[..]);
         let mut t = PassTotals::default();
         for l in 0..m {
             let q = base + l;
-            let (force, pf) = particle_force(q, y[l], bd[l].r, || phase[l], inp);
+            let (force, pf) = particle_force(q, &entries[start[l] as usize..start[l + 1] as usize], y[l], bd[l].r, || phase[l], inp);
             t.plates.top += pf.top;
             t.plates.bottom += pf.bottom;
             let member = clump[l] != NO_CLUMP;
@@ -84,21 +86,24 @@ pub fn integrate(p: &mut Particles, bodies: &mut [Body], inp: &ForceInputs<'_>, 
             let fixed = fixity[l];
             let b = &mut bd[l];
             let (inv_m, inv_i) = (b.inv_m, b.inv_i);
+            // the new values in locals, stored once (the stores to the state's arrays and the
+            // pack are not read back)
+            let (mut ux, mut uy, mut uw) = (vx[l], vy[l], w[l]);
             if fixed & fix::X == 0 {
-                vx[l] = flush_tiny(vx[l] + dt * damped(force[0], vx[l], inv_m, dt, alpha) * inv_m);
+                ux = flush_tiny(ux + dt * damped(force[0], ux, inv_m, dt, alpha) * inv_m);
             }
             if fixed & fix::Y == 0 {
-                vy[l] = flush_tiny(vy[l] + dt * damped(force[1], vy[l], inv_m, dt, alpha) * inv_m);
+                uy = flush_tiny(uy + dt * damped(force[1], uy, inv_m, dt, alpha) * inv_m);
             }
             if fixed & fix::ROT == 0 {
-                w[l] = flush_tiny(w[l] + dt * damped(force[2], w[l], inv_i, dt, alpha) * inv_i);
+                uw = flush_tiny(uw + dt * damped(force[2], uw, inv_i, dt, alpha) * inv_i);
             }
-            x[l] += dt * vx[l];
-            y[l] += dt * vy[l];
-            th[l] += dt * w[l];
-            (b.x, b.y, b.vx, b.vy, b.omega) = (x[l], y[l], vx[l], vy[l], w[l]);
-            t.kinetic += 0.5 * mass[l] * (vx[l] * vx[l] + vy[l] * vy[l]) + 0.5 * inertia[l] * w[l] * w[l];
-            let (dx, dy) = (x[l] - x_ref[l], y[l] - y_ref[l]);
+            let (px, py) = (x[l] + dt * ux, y[l] + dt * uy);
+            (vx[l], vy[l], w[l], x[l], y[l]) = (ux, uy, uw, px, py);
+            th[l] += dt * uw;
+            (b.x, b.y, b.vx, b.vy, b.omega) = (px, py, ux, uy, uw);
+            t.kinetic += 0.5 * mass[l] * (ux * ux + uy * uy) + 0.5 * inertia[l] * uw * uw;
+            let (dx, dy) = (px - x_ref[l], py - y_ref[l]);
             t.max_disp2 = chunks::running_max(t.max_disp2, dx * dx + dy * dy);
         }
         t

@@ -102,18 +102,18 @@ fn plate_contact_force_is_two_e_r_times_overlap() {
         let k_wall = 2.0 * e * r;
         for delta in [1e-9, 3e-7, 2e-6] {
             // against the top plate: pushed down
-            let (f, pf) = particle_force(0, top - r + delta, r, || phase as u32, &inp);
+            let (f, pf) = particle_force(0, inp.adj.of(0), top - r + delta, r, || phase as u32, &inp);
             let want = k_wall * delta;
             assert!((f[1] + want).abs() <= 1e-9 * want, "{phase:?} top: {} vs {}", f[1], -want);
             assert!((pf.top - want).abs() <= 1e-9 * want && pf.bottom == 0.0);
             assert_eq!((f[0], f[2]), (0.0, 0.0));
             // against the bottom plate: pushed up
-            let (f, pf) = particle_force(0, bottom + r - delta, r, || phase as u32, &inp);
+            let (f, pf) = particle_force(0, inp.adj.of(0), bottom + r - delta, r, || phase as u32, &inp);
             assert!((f[1] - want).abs() <= 1e-9 * want, "{phase:?} bottom: {} vs {want}", f[1]);
             assert!((pf.bottom - want).abs() <= 1e-9 * want && pf.top == 0.0);
         }
         // a gap pulls nothing
-        let (f, pf) = particle_force(0, 0.5 * (top + bottom), r, || phase as u32, &inp);
+        let (f, pf) = particle_force(0, inp.adj.of(0), 0.5 * (top + bottom), r, || phase as u32, &inp);
         assert_eq!((f[1], pf), (0.0, PlateForces::default()));
     }
     // and the plates' stiffness reaches the time step: a particle on a plate has K = 2 E r

@@ -105,9 +105,10 @@ fn bench_stages(c: &mut Criterion) {
     g.bench_function("contact_kernel", |b| {
         let mut body = Vec::new();
         bodies::pack(&job.state.particles, &mut body);
-        let (mut out, mut normal) = (Vec::new(), Vec::new());
+        let (mut out, mut fixed) = (Vec::new(), Vec::new());
         let mut inter = job.state.interactions.clone();
-        b.iter(|| one.install(|| black_box(contacts::compute(&body, &mut inter, law.tan_friction, 0.0, &mut out, &mut normal).len())))
+        contacts::pack_constants(&inter, &mut fixed);
+        b.iter(|| one.install(|| black_box(contacts::compute(&body, &fixed, &mut inter, law.tan_friction, 0.0, &mut out).len())))
     });
     g.bench_function("snapshot_archive_and_hash", |b| b.iter(|| black_box(hash::state_hash(&job.state))));
     let mut canonical = job.state.clone();

@@ -16,7 +16,7 @@
 use crate::coupling::Coupling;
 use crate::dem::bodies::{self, Body};
 use crate::dem::collide::{self, Adjacency, CollideScratch};
-use crate::dem::contacts::{self, PairForce};
+use crate::dem::contacts::{self, PairConstants, PairForce};
 use crate::dem::gather::{self, ParticleForces, PlateForces};
 use crate::dem::law::ContactLaw;
 use crate::dem::loading::{self, LoadingParams};
@@ -141,7 +141,8 @@ struct Scratch {
     bodies: Vec<Body>,
     collide: CollideScratch,
     pair: Vec<PairForce>,
-    normal: Vec<f64>,
+    /// The interactions' fixed fields, packed; valid with the adjacency.
+    pair_constants: Vec<PairConstants>,
     forces: ParticleForces,
     clumps: clumps::ClumpScratch,
     plate_forces: PlateForces,
@@ -233,8 +234,8 @@ impl Pipeline {
     }
 
     /// Per-interaction normal force of the last step [N] (0 for candidates).
-    pub fn normal_forces(&self) -> &[f64] {
-        &self.scratch.normal
+    pub fn normal_forces(&self) -> Vec<f64> {
+        self.scratch.pair.iter().map(|c| c[3]).collect()
     }
 
     /// Per-particle forces of the last step: every particle's when `keep_particle_forces` was
@@ -332,6 +333,7 @@ impl Pipeline {
         }
         if !sc.adjacency_valid {
             sc.adjacency.build(s.particles.len(), &s.interactions);
+            contacts::pack_constants(&s.interactions, &mut sc.pair_constants);
             sc.class_counts = [0; 3];
             for &c in &s.interactions.class {
                 sc.class_counts[BondClass::from_u32(c).index()] += 1;
@@ -349,7 +351,7 @@ impl Pipeline {
     fn contacts(&mut self, s: &mut State) {
         let sc = &mut self.scratch;
         let dt = s.counters.dt;
-        let breaks = contacts::compute(&sc.bodies, &mut s.interactions, self.law.tan_friction, dt, &mut sc.pair, &mut sc.normal);
+        let breaks = contacts::compute(&sc.bodies, &sc.pair_constants, &mut s.interactions, self.law.tan_friction, dt, &mut sc.pair);
         self.last_breaks = breaks.len();
         for (e, n) in s.counters.evaluations.iter_mut().zip(sc.class_counts) {
             *e += n;

@@ -77,12 +77,13 @@ fn two_particle_period_and_energy() {
 }
 
 fn kernel(s: &mut State) -> (Vec<contacts::Break>, Vec<f64>) {
-    let (mut out, mut normal) = (Vec::new(), Vec::new());
+    let mut out = Vec::new();
     let tan = mesofrac::dem::law::ContactLaw::from_scene(&mortar_scene(0.0)).tan_friction;
-    let mut bodies = Vec::new();
+    let (mut bodies, mut fixed) = (Vec::new(), Vec::new());
     mesofrac::dem::bodies::pack(&s.particles, &mut bodies);
-    let b = contacts::compute(&bodies, &mut s.interactions, tan, s.counters.dt, &mut out, &mut normal);
-    (b, normal)
+    contacts::pack_constants(&s.interactions, &mut fixed);
+    let b = contacts::compute(&bodies, &fixed, &mut s.interactions, tan, s.counters.dt, &mut out);
+    (b, out.iter().map(|c| c[3]).collect())
 }
 
 /// A bond holds exactly up to T R^2 in tension and breaks beyond it.

@@ -9,7 +9,8 @@
 //! - a frictional contact disappears when the particles separate (d > r_i + r_j, or d > d_ref
 //!   for a broken bond whose reference was a gap); a candidate that touches becomes a contact.
 //!
-//! Force on i: -F_n n - F_s t; on j the opposite. Torques: -F_s r_i on i, -F_s r_j on j.
+//! Force on i: -F_n n - F_s t; on j the opposite. Torques: -F_s r_i on i, -F_s r_j on j (made
+//! by the force gather from the stored -F_s).
 //!
 //! Determinism: each interaction writes only its own slots; broken bonds are reported per fixed
 //! chunk in interaction order and appended serially.
@@ -18,7 +19,9 @@ use super::bodies::Body;
 use crate::chunks;
 use crate::state::{Interactions, Kind};
 
-/// Per-interaction output of the kernel: force on i (x, y) [N], torque on i and on j [N m].
+/// Per-interaction output of the kernel: force on i (x, y) [N], -F_s [N] (the torque on
+/// either particle is this times its radius, -F_s r, in the same bits as the kernel would
+/// make it), and F_n [N] (kept for outputs; 0 for a pair without force).
 pub type PairForce = [f64; 4];
 
 /// How a bond broke. Stored in the state as `mode as u32` (`broken_bonds.mode`), like
@@ -40,77 +43,91 @@ pub struct Break {
     pub mode: BreakMode,
 }
 
-/// Normal force of one interaction (kept for outputs), [N].
-pub type NormalForce = f64;
+/// The fixed part of one interaction, packed for the kernel's one sequential read (scratch,
+/// not state: rebuilt from the interaction list whenever it changes, the same bits).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C)]
+pub struct PairConstants {
+    /// Particles (i < j).
+    pub i: u32,
+    pub j: u32,
+    /// Normal and shear stiffness [N/m].
+    pub kn: f64,
+    pub ks: f64,
+    /// Bond strengths T R^2 and C R^2 [N].
+    pub tensile_limit: f64,
+    pub shear_limit: f64,
+}
 
-/// Evaluates every interaction; writes `out[k]` and `normal[k]`, updates kinds, shear forces and
-/// references in place; returns the bonds that broke, in interaction order.
-pub fn compute(bodies: &[Body], c: &mut Interactions, tan_mu: f64, dt: f64, out: &mut Vec<PairForce>, normal: &mut Vec<NormalForce>) -> Vec<Break> {
+/// Packs the interactions' fixed fields (particles, stiffnesses, bond strengths), with -0.0
+/// made 0.0 (`x + 0.0`, every other value unchanged). The pack lives from one contact-list
+/// rebuild to the next, across the canonicalisations of the state before every hash and
+/// snapshot: packed canonical, it always holds what a run resumed from any snapshot would pack.
+pub fn pack_constants(c: &Interactions, out: &mut Vec<PairConstants>) {
+    out.clear();
+    out.extend((0..c.len()).map(|k| PairConstants {
+        i: c.i[k],
+        j: c.j[k],
+        kn: c.kn[k] + 0.0,
+        ks: c.ks[k] + 0.0,
+        tensile_limit: c.tensile_limit[k] + 0.0,
+        shear_limit: c.shear_limit[k] + 0.0,
+    }));
+}
+
+/// Evaluates every interaction, whose fixed fields are `fixed` ([`pack_constants`] of `c`);
+/// writes `out[k]`, updates kinds, shear forces and references in place; returns the bonds
+/// that broke, in interaction order.
+pub fn compute(bodies: &[Body], fixed: &[PairConstants], c: &mut Interactions, tan_mu: f64, dt: f64, out: &mut Vec<PairForce>) -> Vec<Break> {
     let n = c.len();
+    assert_eq!(fixed.len(), n, "the packed constants do not match the interaction list");
     out.resize(n, [0.0; 4]);
-    normal.resize(n, 0.0);
-    let pairs = PairInputs { i: &c.i, j: &c.j, kn: &c.kn, ks: &c.ks, tensile_limit: &c.tensile_limit, shear_limit: &c.shear_limit };
-    let slots = (&mut c.kind[..], &mut c.shear_force[..], &mut c.d_ref[..], &mut out[..], &mut normal[..]);
+    let slots = (&mut c.kind[..], &mut c.shear_force[..], &mut c.d_ref[..], &mut out[..]);
     let breaks: Vec<Vec<Break>> = chunks::map(true, chunks::DEM, slots, |ch, slots| {
         let _span = crate::spans::chunk("contacts", ch);
-        evaluate_chunk(bodies, &pairs, ch * chunks::DEM, slots, tan_mu, dt)
+        evaluate_chunk(bodies, fixed, ch * chunks::DEM, slots, tan_mu, dt)
     });
     chunks::concat(breaks)
 }
 
-/// The read-only per-interaction arrays of the kernel (whole lists, indexed by interaction).
-struct PairInputs<'a> {
-    i: &'a [u32],
-    j: &'a [u32],
-    /// Normal and shear stiffness [N/m].
-    kn: &'a [f64],
-    ks: &'a [f64],
-    /// Bond strengths T R^2 and C R^2 [N].
-    tensile_limit: &'a [f64],
-    shear_limit: &'a [f64],
-}
-
-/// The writable slots of one chunk: kind, shear force [N], reference distance [m], pair force
-/// and normal force of each of its interactions.
-type ChunkSlots<'a> = (&'a mut [u32], &'a mut [f64], &'a mut [f64], &'a mut [PairForce], &'a mut [NormalForce]);
+/// The writable slots of one chunk: kind, shear force [N], reference distance [m] and pair
+/// force of each of its interactions.
+type ChunkSlots<'a> = (&'a mut [u32], &'a mut [f64], &'a mut [f64], &'a mut [PairForce]);
 
 /// The kernel over one chunk of interactions starting at `base`; returns its breaks in order.
 #[inline(always)]
-fn evaluate_chunk(bodies: &[Body], pairs: &PairInputs<'_>, base: usize, slots: ChunkSlots<'_>, tan_mu: f64, dt: f64) -> Vec<Break> {
-    let (kind, fs, dref, out, normal) = slots;
+fn evaluate_chunk(bodies: &[Body], fixed: &[PairConstants], base: usize, slots: ChunkSlots<'_>, tan_mu: f64, dt: f64) -> Vec<Break> {
+    let (kind, fs, dref, out) = slots;
     let m = kind.len();
     // chunk views, all of length m: lets the compiler drop the per-element bounds checks
-    let (ci, cj) = (&pairs.i[base..base + m], &pairs.j[base..base + m]);
-    let (kn, ks) = (&pairs.kn[base..base + m], &pairs.ks[base..base + m]);
-    let (tl, sl) = (&pairs.tensile_limit[base..base + m], &pairs.shear_limit[base..base + m]);
-    let (fs, dref, out, normal) = (&mut fs[..m], &mut dref[..m], &mut out[..m], &mut normal[..m]);
+    let fixed = &fixed[base..base + m];
+    let (fs, dref, out) = (&mut fs[..m], &mut dref[..m], &mut out[..m]);
     let mut broke = Vec::new();
     for l in 0..m {
-        let (bi, bj) = (&bodies[ci[l] as usize], &bodies[cj[l] as usize]);
+        let pc = &fixed[l];
+        let (bi, bj) = (&bodies[pc.i as usize], &bodies[pc.j as usize]);
         let (ri, rj) = (bi.r, bj.r);
         let dx = bj.x - bi.x;
         let dy = bj.y - bi.y;
         let d2 = dx * dx + dy * dy;
         let Some(kd) = touching(&mut kind[l], d2, ri + rj, &mut dref[l], &mut fs[l]) else {
             out[l] = [0.0; 4];
-            normal[l] = 0.0;
             continue;
         };
         let d = d2.sqrt();
         let inv = 1.0 / d;
         let (nx, ny) = (dx * inv, dy * inv);
         let (tx, ty) = (-ny, nx);
-        let f_n = kn[l] * (dref[l] - d);
+        let f_n = pc.kn * (dref[l] - d);
         let vt = (bj.vx - bi.vx) * tx + (bj.vy - bi.vy) * ty - (bi.omega * ri + bj.omega * rj);
-        let f_s = fs[l] - ks[l] * (vt * dt);
-        let (kd, f_n, f_s, mode) = bond_law(kd, f_n, f_s, tl[l], sl[l], tan_mu);
+        let f_s = fs[l] - pc.ks * (vt * dt);
+        let (kd, f_n, f_s, mode) = bond_law(kd, f_n, f_s, pc.tensile_limit, pc.shear_limit, tan_mu);
         if let Some(mode) = mode {
             broke.push(Break { index: (base + l) as u32, mode });
         }
         kind[l] = kd;
         fs[l] = f_s;
-        normal[l] = f_n;
-        out[l] = [-f_n * nx - f_s * tx, -f_n * ny - f_s * ty, -f_s * ri, -f_s * rj];
+        out[l] = [-f_n * nx - f_s * tx, -f_n * ny - f_s * ty, -f_s, f_n];
     }
     broke
 }
@@ -171,4 +188,26 @@ fn bond_law(kd: u32, f_n: f64, f_s: f64, tensile_limit: f64, shear_limit: f64, t
         }
     }
     (kd, f_n, f_s, mode)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::state::BondClass;
+
+    /// The pack holds the state's values with -0.0 made 0.0 and nothing else changed, so it
+    /// matches the state after any canonicalisation.
+    #[test]
+    fn packed_constants_are_the_canonical_values() {
+        let mut c = Interactions::default();
+        c.push(0, 1, Kind::Bond, BondClass::Mortar, 1e-3, 2.5e7, 1.1e7, 3.0, 4.0);
+        c.push(0, 2, Kind::Contact, BondClass::Mortar, 1e-3, -0.0, 5e-324, -0.0, f64::MIN_POSITIVE);
+        let mut p = Vec::new();
+        pack_constants(&c, &mut p);
+        assert_eq!(p.len(), 2);
+        assert_eq!((p[0].i, p[0].j, p[1].i, p[1].j), (0, 1, 0, 2));
+        let bits = |q: &PairConstants| [q.kn, q.ks, q.tensile_limit, q.shear_limit].map(f64::to_bits);
+        assert_eq!(bits(&p[0]), [2.5e7, 1.1e7, 3.0, 4.0].map(f64::to_bits));
+        assert_eq!(bits(&p[1]), [0.0, 5e-324, 0.0, f64::MIN_POSITIVE].map(f64::to_bits));
+    }
 }

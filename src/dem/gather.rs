@@ -70,11 +70,11 @@ pub fn particle_force(q: usize, own: &[u32], y: f64, r: f64, phase: impl Fn() ->
         let c = &pair[(e & !SIDE_J) as usize];
         // branch-free side selection: j gets the force's negation, its sign bit flipped
         // (x + (-c) == x - c exactly, the same bits as the old multiply by -1)
-        let side_j = (e >> 31) as usize;
-        let flip = (side_j as u64) << 63;
+        let flip = ((e >> 31) as u64) << 63;
         sx += f64::from_bits(c[0].to_bits() ^ flip);
         sy += f64::from_bits(c[1].to_bits() ^ flip);
-        st += c[2 + side_j];
+        // -F_s r on either particle
+        st += c[2] * r;
     }
     let mut pf = PlateForces::default();
     if let Some((top, bottom)) = inp.plates {

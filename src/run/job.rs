@@ -298,7 +298,7 @@ impl Job {
                 && let Some(d) = &self.dir
             {
                 let t_out = Instant::now();
-                crate::output::paraview::write_frame(&d.root, &self.state, self.pipeline.normal_forces(), &mut self.vtk_frames)?;
+                crate::output::paraview::write_frame(&d.root, &self.state, &self.pipeline.normal_forces(), &mut self.vtk_frames)?;
                 self.io_seconds[1] += t_out.elapsed().as_secs_f64();
             }
             on_step(self);

@@ -102,7 +102,7 @@ fn evaluate_chunk(bodies: &[Body], fixed: &[PairConstants], base: usize, slots: 
     // chunk views, all of length m: lets the compiler drop the per-element bounds checks
     let fixed = &fixed[base..base + m];
     let (fs, dref, out) = (&mut fs[..m], &mut dref[..m], &mut out[..m]);
-    let mut broke = Vec::new();
+    let mut any_broke = false;
     for l in 0..m {
         let pc = &fixed[l];
         let (bi, bj) = (&bodies[pc.i as usize], &bodies[pc.j as usize]);
@@ -122,15 +122,33 @@ fn evaluate_chunk(bodies: &[Body], fixed: &[PairConstants], base: usize, slots: 
         let vt = (bj.vx - bi.vx) * tx + (bj.vy - bi.vy) * ty - (bi.omega * ri + bj.omega * rj);
         let f_s = fs[l] - pc.ks * (vt * dt);
         let (kd, f_n, f_s, mode) = bond_law(kd, f_n, f_s, pc.tensile_limit, pc.shear_limit, tan_mu);
-        if let Some(mode) = mode {
-            broke.push(Break { index: (base + l) as u32, mode });
-        }
-        kind[l] = kd;
+        // a bond broken now is marked in its kind slot until the chunk's end: no call (the
+        // list's growth) in the loop, whose floats would then live on the stack
+        kind[l] = match mode {
+            None => kd,
+            Some(mode) => JUST_BROKE | mode as u32,
+        };
+        any_broke |= mode.is_some();
         fs[l] = f_s;
         out[l] = [-f_n * nx - f_s * tx, -f_n * ny - f_s * ty, -f_s, f_n];
     }
+    let mut broke = Vec::new();
+    if any_broke {
+        for (l, k) in kind.iter_mut().enumerate() {
+            if *k & JUST_BROKE != 0 {
+                let mode = if *k & !JUST_BROKE == BreakMode::Tension as u32 { BreakMode::Tension } else { BreakMode::Shear };
+                broke.push(Break { index: (base + l) as u32, mode });
+                *k = Kind::Broken as u32;
+            }
+        }
+    }
     broke
 }
+
+/// Flag in a kind slot, inside one chunk's evaluation only: the bond broke in this step, in
+/// the mode of the low bits (`BreakMode as u32`); the slot holds `Kind::Broken` once the chunk
+/// is done.
+const JUST_BROKE: u32 = 1 << 8;
 
 /// The kind transitions that depend on geometry only, for centre distance^2 `d2` [m^2] and
 /// touching distance `touch` = r_i + r_j [m]: a candidate that touches becomes a contact (fresh

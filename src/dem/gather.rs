@@ -41,12 +41,14 @@ pub struct PlateForces {
 }
 
 /// Optional extra per-particle forces (fluid), added after the contacts.
+#[derive(Clone, Copy)]
 pub struct External<'a> {
     pub fx: &'a [f64],
     pub fy: &'a [f64],
 }
 
 /// What a particle's force sum needs besides the particle itself.
+#[derive(Clone, Copy)]
 pub struct ForceInputs<'a> {
     pub adj: &'a Adjacency,
     pub pair: &'a [PairForce],

@@ -61,6 +61,10 @@ pub fn integrate(p: &mut Particles, bodies: &mut [Body], inp: &ForceInputs<'_>, 
     );
     let parts: Vec<PassTotals> = chunks::map(true, chunks::DEM, slots, |ch, (x, y, th, vx, vy, w, bd, ffx, ffy, ftq)| {
         let _span = crate::spans::chunk("integrate", ch);
+        // the step's constants copied into the chunk's own locals: read through the
+        // closure's references, they were loaded again for every particle (the compiler
+        // cannot tell them apart from the arrays the loop stores to)
+        let (inp, dt, alpha, keep_all) = (*inp, dt, alpha, keep_all);
         let base = ch * chunks::DEM;
         let m = x.len();
         // equal-length chunk views: no per-element bounds checks in the loop
@@ -73,7 +77,7 @@ pub fn integrate(p: &mut Particles, bodies: &mut [Body], inp: &ForceInputs<'_>, 
         let mut t = PassTotals::default();
         for l in 0..m {
             let q = base + l;
-            let (force, pf) = particle_force(q, &entries[start[l] as usize..start[l + 1] as usize], y[l], bd[l].r, || phase[l], inp);
+            let (force, pf) = particle_force(q, &entries[start[l] as usize..start[l + 1] as usize], y[l], bd[l].r, || phase[l], &inp);
             t.plates.top += pf.top;
             t.plates.bottom += pf.bottom;
             let member = clump[l] != NO_CLUMP;

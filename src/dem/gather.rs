@@ -66,8 +66,14 @@ pub struct ForceInputs<'a> {
 /// touches a plate, so the pass over the particles does not stream the phase array.
 #[inline(always)]
 pub fn particle_force(q: usize, own: &[u32], y: f64, r: f64, phase: impl Fn() -> u32, inp: &ForceInputs<'_>) -> ([f64; 3], PlateForces) {
+    plates_and_external(q, contact_sum(own, r, inp.pair), y, r, phase, inp)
+}
+
+/// The interaction forces and torque on a particle of radius `r` [m] whose adjacency entries
+/// are `own`, summed in CSR order: the first part of [`particle_force`].
+#[inline(always)]
+pub fn contact_sum(own: &[u32], r: f64, pair: &[PairForce]) -> [f64; 3] {
     let (mut sx, mut sy, mut st) = (0.0, 0.0, 0.0);
-    let pair = inp.pair;
     for &e in own {
         let c = &pair[(e & !SIDE_J) as usize];
         // branch-free side selection: j gets the force's negation, its sign bit flipped
@@ -78,6 +84,14 @@ pub fn particle_force(q: usize, own: &[u32], y: f64, r: f64, phase: impl Fn() ->
         // -F_s r on either particle
         st += c[2] * r;
     }
+    [sx, sy, st]
+}
+
+/// Adds the plates' and the external forces to a particle's contact sum `s` (centre height
+/// `y`, radius `r` [m]): the second part of [`particle_force`].
+#[inline(always)]
+pub fn plates_and_external(q: usize, s: [f64; 3], y: f64, r: f64, phase: impl Fn() -> u32, inp: &ForceInputs<'_>) -> ([f64; 3], PlateForces) {
+    let [mut sx, mut sy, st] = s;
     let mut pf = PlateForces::default();
     if let Some((top, bottom)) = inp.plates {
         let kw = || super::law::plate_stiffness(inp.plate_young[Phase::of_code(phase()).index()], r);

@@ -13,7 +13,7 @@
 //! chunk and the chunks combined serially; the max displacement is an exact max.
 
 use super::bodies::Body;
-use super::gather::{ForceInputs, ParticleForces, PlateForces, particle_force};
+use super::gather::{ForceInputs, ParticleForces, PlateForces, contact_sum, plates_and_external};
 use super::{flush_tiny, sign};
 use crate::chunks;
 use crate::state::particles::fix;
@@ -74,10 +74,17 @@ pub fn integrate(p: &mut Particles, bodies: &mut [Body], inp: &ForceInputs<'_>, 
         let (phase, x_ref, y_ref) = (&phase[base..base + m], &x_ref[base..base + m], &y_ref[base..base + m]);
         // the chunk's adjacency offsets and the lists, cut once
         let (start, entries) = (&inp.adj.start[base..=base + m], &inp.adj.entries[..]);
+        // the chunk's contact sums first, in a loop of their own (few live values; the
+        // integration below then has no inner loop), kept on the stack (12 KiB, in L1)
+        let mut sums = [[0.0; 3]; chunks::DEM];
+        let sums = &mut sums[..m];
+        for (l, s) in sums.iter_mut().enumerate() {
+            *s = contact_sum(&entries[start[l] as usize..start[l + 1] as usize], bd[l].r, inp.pair);
+        }
         let mut t = PassTotals::default();
         for l in 0..m {
             let q = base + l;
-            let (force, pf) = particle_force(q, &entries[start[l] as usize..start[l + 1] as usize], y[l], bd[l].r, || phase[l], &inp);
+            let (force, pf) = plates_and_external(q, sums[l], y[l], bd[l].r, || phase[l], &inp);
             t.plates.top += pf.top;
             t.plates.bottom += pf.bottom;
             let member = clump[l] != NO_CLUMP;

@@ -195,15 +195,12 @@ fn bond_law(kd: u32, f_n: f64, f_s: f64, tensile_limit: f64, shear_limit: f64, t
         }
     }
     if kd != Kind::Bond as u32 {
-        if f_n < 0.0 {
-            f_n = 0.0;
-        }
+        // selects, not branches (a sliding contact's side is a coin toss); lim >= 0 (or NaN),
+        // so the two clamps in sequence are the one either-or clamp of the law
+        f_n = if f_n < 0.0 { 0.0 } else { f_n };
         let lim = f_n * tan_mu;
-        if f_s > lim {
-            f_s = lim;
-        } else if f_s < -lim {
-            f_s = -lim;
-        }
+        f_s = if f_s > lim { lim } else { f_s };
+        f_s = if f_s < -lim { -lim } else { f_s };
     }
     (kd, f_n, f_s, mode)
 }
@@ -212,6 +209,46 @@ fn bond_law(kd: u32, f_n: f64, f_s: f64, tensile_limit: f64, shear_limit: f64, t
 mod tests {
     use super::*;
     use crate::state::BondClass;
+
+    /// The frictional clamp by selects gives the bits of the law's either-or clamp, for every
+    /// kind, over signs, zeros, limits and NaN.
+    #[test]
+    fn frictional_clamp_is_the_either_or_clamp() {
+        let reference = |kd: u32, f_n: f64, f_s: f64, tan_mu: f64| {
+            let (mut f_n, mut f_s) = (f_n, f_s);
+            if kd != Kind::Bond as u32 {
+                if f_n < 0.0 {
+                    f_n = 0.0;
+                }
+                let lim = f_n * tan_mu;
+                if f_s > lim {
+                    f_s = lim;
+                } else if f_s < -lim {
+                    f_s = -lim;
+                }
+            }
+            (f_n, f_s)
+        };
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+        let vals = [0.0, -0.0, 1.0, -1.0, 0.3, -0.3, 2.5e3, -2.5e3, 1e-310, f64::INFINITY, f64::NAN];
+        for kd in [Kind::Candidate, Kind::Bond, Kind::Broken, Kind::Contact] {
+            for &f_n in &vals {
+                for &f_s in &vals {
+                    for tan_mu in [0.0, 0.32, f64::INFINITY] {
+                        // limits far off: a bond neither breaks nor clamps
+                        let (_, n, t, _) = bond_law(kd as u32, f_n, f_s, f64::INFINITY, f64::INFINITY, tan_mu);
+                        let (rn, rt) = reference(kd as u32, f_n, f_s, tan_mu);
+                        assert!(same(n, rn) && same(t, rt), "{kd:?} f_n {f_n:e} f_s {f_s:e} tan {tan_mu}: ({n:e}, {t:e}) vs ({rn:e}, {rt:e})");
+                    }
+                }
+            }
+        }
+        // the clamp acts
+        assert_eq!(bond_law(Kind::Contact as u32, 10.0, 7.0, 0.0, 0.0, 0.5).2, 5.0);
+        assert_eq!(bond_law(Kind::Contact as u32, 10.0, -7.0, 0.0, 0.0, 0.5).2, -5.0);
+        let (_, n, t, _) = bond_law(Kind::Broken as u32, -10.0, 7.0, 0.0, 0.0, 0.5);
+        assert_eq!((n, t), (0.0, 0.0));
+    }
 
     /// The pack holds the state's values with -0.0 made 0.0 and nothing else changed, so it
     /// matches the state after any canonicalisation.

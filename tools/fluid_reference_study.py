@@ -17,22 +17,41 @@ the mean stress and mean pore-pressure curves up to the reference's peak and up 
 Runs are `mesofrac run CASE.toml --out DIR --threads 1 --quiet`; a finished run (DIR/summary.json)
 is not redone. Needs a release build (`cargo build --release`) or --exe. Each run keeps its
 replay/ (about 23 MB at 20 mm); `--drop-replays` deletes it once the run has finished (the table
-needs only summary.json and curve.csv), for studies of hundreds of runs.
+needs only summary.json and curve.csv), for studies of hundreds of runs; `--no-pictures` runs
+them without the PNG pictures (about 6 MB a run). A finished run made with or without pictures
+counts as the same case either way.
 """
 import argparse, csv, json, math, os, re, shutil, subprocess, sys
 from concurrent.futures import ThreadPoolExecutor
 
 
-def case_text(base, size, keys, dt_safety):
+def case_text(base, size, keys, dt_safety, pictures=True):
     t = base
     if size:
         t, n = re.subn(r'(?m)^(width|height)\s*=.*$', lambda m: f'{m.group(1)} = {size}', t, count=2)
         if n != 2:
             bad('--size: the scene needs width and height in [specimen]')
+    if not pictures:
+        if re.search(r'(?m)^\s*pictures\s*=', t):
+            bad('--no-pictures: give the scene without a pictures key; the option sets it')
+        if re.search(r'(?m)^\[output\]\s*$', t):
+            t = re.sub(r'(?m)^\[output\]\s*$', '[output]\n' + NO_PICTURES, t, count=1)
+        else:
+            t = t.rstrip() + '\n\n[output]\n' + NO_PICTURES + '\n'
     lines = [f'dt_safety = {dt_safety!r}'] + [f'{k} = {v}' for k, v in keys]
     if '[numerics]' in t:
         bad('give the scene without a [numerics] table; the cases set it')
     return t.rstrip() + '\n\n[numerics]\n' + '\n'.join(lines) + '\n'
+
+
+# what --no-pictures adds to a case's [output] table (results do not depend on it)
+NO_PICTURES = 'pictures = false'
+
+
+def same_setting(a, b):
+    """Two case texts that differ at most by --no-pictures' line set the same run."""
+    strip = lambda t: re.sub(r'(?m)^' + re.escape(NO_PICTURES) + r'\n', '', t).replace('\n\n[output]\n\n', '\n\n')
+    return strip(a) == strip(b)
 
 
 def bad(msg):
@@ -76,6 +95,7 @@ def main():
     ap.add_argument('--dt-safety', type=float, default=0.3)
     ap.add_argument('--jobs', type=int, default=2)
     ap.add_argument('--drop-replays', action='store_true', help="delete each finished run's replay/ (keeps summary.json, curve.csv, pictures)")
+    ap.add_argument('--no-pictures', action='store_true', help='runs write no PNG pictures (pictures = false in [output]; about 6 MB and 0.1 s a run)')
     ap.add_argument('--exe', default=os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'target', 'release', 'mesofrac'))
     a = ap.parse_args()
     base = open(a.scene).read()
@@ -92,10 +112,13 @@ def main():
     for name, keys in cases:
         for j in range(a.realizations):
             run = os.path.join(a.out, f'{name}_{j}')
-            text = case_text(base, a.size, keys, a.dt_safety * (1 - j * a.step))
-            if os.path.exists(run + '.toml') and open(run + '.toml').read() != text:
-                bad(f'{run}.toml holds another setting; use another --out')
-            open(run + '.toml', 'w').write(text)
+            text = case_text(base, a.size, keys, a.dt_safety * (1 - j * a.step), pictures=not a.no_pictures)
+            if os.path.exists(run + '.toml'):
+                if not same_setting(open(run + '.toml').read(), text):
+                    bad(f'{run}.toml holds another setting; use another --out')
+            else:
+                # an existing case file stays as it was (it says how its run was made)
+                open(run + '.toml', 'w').write(text)
             runs.append(run)
 
     def one(run):

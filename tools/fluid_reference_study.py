@@ -32,7 +32,7 @@ def case_text(base, size, keys, dt_safety, pictures=True):
         if n != 2:
             bad('--size: the scene needs width and height in [specimen]')
     if not pictures:
-        if re.search(r'(?m)^\s*pictures\s*=', t):
+        if sets_pictures(t):
             bad('--no-pictures: give the scene without a pictures key; the option sets it')
         if re.search(r'(?m)^\[output\]\s*$', t):
             t = re.sub(r'(?m)^\[output\]\s*$', '[output]\n' + NO_PICTURES, t, count=1)
@@ -48,10 +48,9 @@ def case_text(base, size, keys, dt_safety, pictures=True):
 NO_PICTURES = 'pictures = false'
 
 
-def same_setting(a, b):
-    """Two case texts that differ at most by --no-pictures' line set the same run."""
-    strip = lambda t: re.sub(r'(?m)^' + re.escape(NO_PICTURES) + r'\n', '', t).replace('\n\n[output]\n\n', '\n\n')
-    return strip(a) == strip(b)
+def sets_pictures(t):
+    """The scene text sets the pictures key itself."""
+    return re.search(r'(?m)^\s*pictures\s*=', t) is not None
 
 
 def bad(msg):
@@ -112,9 +111,12 @@ def main():
     for name, keys in cases:
         for j in range(a.realizations):
             run = os.path.join(a.out, f'{name}_{j}')
-            text = case_text(base, a.size, keys, a.dt_safety * (1 - j * a.step), pictures=not a.no_pictures)
+            dts = a.dt_safety * (1 - j * a.step)
+            text = case_text(base, a.size, keys, dts, pictures=not a.no_pictures)
             if os.path.exists(run + '.toml'):
-                if not same_setting(open(run + '.toml').read(), text):
+                # the same case made with or without pictures (results do not depend on them)
+                same = [case_text(base, a.size, keys, dts, pictures=p) for p in (True, False) if p or not sets_pictures(base)]
+                if open(run + '.toml').read() not in same:
                     bad(f'{run}.toml holds another setting; use another --out')
             else:
                 # an existing case file stays as it was (it says how its run was made)

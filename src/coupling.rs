@@ -124,6 +124,7 @@ impl Coupling {
         hint.resize(m, u32::MAX);
         let is = |k: usize, pair: (u32, u32)| k < c.len() && (c.i[k], c.j[k]) == pair;
         chunks::map(crate::fluid::parallel(m), chunks::FLUID, (&mut open[..], &mut hint[..]), |q, (out, hints)| {
+            let _span = crate::spans::chunk("fluid_apertures", q);
             let first = q * chunks::FLUID;
             // merge cursor: None until a hint misses, then the first interaction not before
             // the pair (the first of its particle i by bisection, advanced from there)

@@ -37,6 +37,7 @@ pub fn fluid_forces_into(net: &Network, p: &[f64], p0: f64, out: &mut FluidForce
     out.fy.resize(n, 0.0);
     // one owner per slot, in fixed chunks (parallel on large networks)
     chunks::map(super::parallel(n), chunks::FLUID, (&mut out.fx[..], &mut out.fy[..]), |k, (fx, fy)| {
+        let _span = crate::spans::chunk("fluid_forces", k);
         owner_forces(net, k * chunks::FLUID, fx.len(), p, p0, |q, f| (fx[q], fy[q]) = f);
     });
     let mut plates = [(0.0, 0.0); 2];

@@ -1,6 +1,7 @@
 //! Pore fluid of mesofrac (docs/model.md section 5; issues 5, 6 and 10). Self-contained: it takes
 //! plain slices from the DEM and depends on faer, spade, rayon, rkyv and libm, and on the
-//! crate's leaf modules `csr` and `chunks` only.
+//! crate's leaf modules `csr`, `chunks` and `spans` only (the last marks the chunks of its
+//! parallel loops in a profile, `mesofrac run --profile`).
 //!
 //! # Stages (one file each)
 //! - `mesh`: constrained Delaunay triangulation (spade) of the particle centres, every DEM
@@ -99,8 +100,9 @@ pub(crate) fn parallel(n: usize) -> bool {
 
 /// `(a[i], b[i]) = f(i)` for i in 0..n: [`map_into`] for two outputs made in one pass (each
 /// vector resized to n, its allocation reused), in fixed chunks, in parallel when
-/// `parallel(n)`. Each item is computed alone, so the results do not depend on it.
-pub(crate) fn map_pair_into<A, B, F>(a: &mut Vec<A>, b: &mut Vec<B>, n: usize, f: F)
+/// `parallel(n)`, each chunk marked `name` in a profile (`crate::spans`). Each item is
+/// computed alone, so the results do not depend on it.
+pub(crate) fn map_pair_into<A, B, F>(name: &'static str, a: &mut Vec<A>, b: &mut Vec<B>, n: usize, f: F)
 where
     A: Send + Clone + Default,
     B: Send + Clone + Default,
@@ -109,6 +111,7 @@ where
     a.resize(n, A::default());
     b.resize(n, B::default());
     crate::chunks::map(parallel(n), crate::chunks::FLUID, (&mut a[..], &mut b[..]), |k, (ac, bc)| {
+        let _span = crate::spans::chunk(name, k);
         for (i, (x, y)) in ac.iter_mut().zip(bc.iter_mut()).enumerate() {
             (*x, *y) = f(k * crate::chunks::FLUID + i);
         }
@@ -116,15 +119,19 @@ where
 }
 
 /// `out = (0..n).map(f).collect()` into an existing vector (its allocation is reused), in
-/// parallel (ordered) when `parallel(n)`.
-pub(crate) fn map_into<T: Send, F: Fn(usize) -> T + Sync + Send>(out: &mut Vec<T>, n: usize, f: F) {
-    use rayon::prelude::*;
-    out.clear();
-    if parallel(n) {
-        out.par_extend((0..n).into_par_iter().map(f));
-    } else {
-        out.extend((0..n).map(f));
-    }
+/// fixed chunks, in parallel when `parallel(n)`, each chunk marked `name` in a profile. Each
+/// item is computed alone, so the results do not depend on it. (Fixed chunks rather than
+/// rayon's `par_extend`, which had no chunk for a profile to mark; the two measured the same.)
+pub(crate) fn map_into<T: Send + Clone + Default, F: Fn(usize) -> T + Sync>(name: &'static str, out: &mut Vec<T>, n: usize, f: F) {
+    // every item is written below: only a longer vector is filled first
+    out.truncate(n);
+    out.resize(n, T::default());
+    crate::chunks::map(parallel(n), crate::chunks::FLUID, &mut out[..], |k, chunk| {
+        let _span = crate::spans::chunk(name, k);
+        for (i, x) in chunk.iter_mut().enumerate() {
+            *x = f(k * crate::chunks::FLUID + i);
+        }
+    });
 }
 
 pub use eos::Eos;

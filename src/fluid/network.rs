@@ -211,6 +211,7 @@ impl Network {
         let (w0, t, length) = (self.residual_aperture, self.thickness, &self.channel_length);
         let arrays = (&mut self.channel_opening[..], &mut self.channel_width[..], &mut self.channel_conductance[..]);
         crate::chunks::map(super::parallel(n), crate::chunks::FLUID, arrays, |q, (o, w, g)| {
+            let _span = crate::spans::chunk("fluid_openings", q);
             let c0 = q * crate::chunks::FLUID;
             let from = s2s.partition_point(|e| (e[0] as usize) < c0);
             let to = from + s2s[from..].partition_point(|e| (e[0] as usize) < c0 + o.len());
@@ -1009,6 +1010,7 @@ impl Shapes {
         self.area.resize(nt, 0.0);
         let slots = (&mut self.ux[..], &mut self.uy[..], &mut self.d[..], &mut self.r[..], &mut self.cx[..], &mut self.cy[..], &mut self.area[..]);
         crate::chunks::map(super::parallel(nt), crate::chunks::FLUID, slots, |q, (ux, uy, d, rc, cx, cy, area)| {
+            let _span = crate::spans::chunk("fluid_shapes", q);
             const E: usize = 3 * TRI_BLOCK;
             let (mut ex, mut ey) = ([0.0f64; E], [0.0f64; E]);
             let t0 = q * crate::chunks::FLUID;
@@ -1044,7 +1046,7 @@ impl Shapes {
             }
         });
         let mut sweep = std::mem::take(&mut self.sweep);
-        super::map_into(&mut sweep, net.sweep_item.len(), |q| self.sweep(net.sweep_item[q], th));
+        super::map_into("fluid_sweeps", &mut sweep, net.sweep_item.len(), |q| self.sweep(net.sweep_item[q], th));
         self.sweep = sweep;
     }
 }
@@ -1089,7 +1091,7 @@ pub fn update_geometry_with(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], 
         }
         a
     };
-    super::map_into(&mut wv, nw, one);
+    super::map_into("fluid_walls", &mut wv, nw, one);
     // forces use the rate vectors too: the fluid's power on the particles then equals
     // -sum (p - p0) dV/dt exactly (the coupling is symmetric and conserves energy); a sweep on
     // an edge between two cells pushes its end particles with the pressure difference across
@@ -1097,12 +1099,14 @@ pub fn update_geometry_with(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], 
     let par = super::parallel(nw);
     let wvs = &wv[..];
     crate::chunks::map(par, crate::chunks::FLUID, (&mut net.wall_ax[..], &mut net.wall_ay[..]), |q, (ax, ay)| {
+        let _span = crate::spans::chunk("fluid_walls", q);
         for (t, (ax, ay)) in ax.iter_mut().zip(ay.iter_mut()).enumerate() {
             [*ax, *ay] = wvs[q * crate::chunks::FLUID + t];
         }
     });
     let cell_wall = &net.cell_wall;
     crate::chunks::map(par, crate::chunks::FLUID, (&mut net.wall_rx[..], &mut net.wall_ry[..]), |q, (rx, ry)| {
+        let _span = crate::spans::chunk("fluid_walls", q);
         for (t, (rx, ry)) in rx.iter_mut().zip(ry.iter_mut()).enumerate() {
             [*rx, *ry] = wvs[cell_wall[q * crate::chunks::FLUID + t] as usize];
         }
@@ -1114,6 +1118,7 @@ pub fn update_geometry_with(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], 
     let mut conductance_of = std::mem::take(&mut net.channel_conductance);
     let netr = &*net;
     crate::chunks::map(super::parallel(nch), crate::chunks::FLUID, (&mut width[..], &mut conductance_of[..]), |q, (w, g)| {
+        let _span = crate::spans::chunk("fluid_widths", q);
         for (t, (w, g)) in w.iter_mut().zip(g.iter_mut()).enumerate() {
             let c = q * crate::chunks::FLUID + t;
             if netr.channel_kind[c] == CHANNEL_T2T {

@@ -259,14 +259,24 @@ impl Blocks {
                 }
             }
         };
-        let mut parts: Vec<&mut [f64]> = Vec::with_capacity(self.len());
+        // in the fixed groups of `BLOCK_GROUP` blocks of `solve_blocks` (with triangle cells a
+        // task per block was 11.6k tasks of 0.2 us on average, too many to mark in a profile;
+        // the two run alike)
+        let mut groups: Vec<(std::ops::Range<usize>, &mut [f64])> = Vec::with_capacity(self.len().div_ceil(BLOCK_GROUP));
         let mut rest: &mut [f64] = fac;
-        for k in 0..self.len() {
-            let (h, t) = rest.split_at_mut(self.fac_start[k + 1] - self.fac_start[k]);
-            parts.push(h);
+        for k0 in (0..self.len()).step_by(BLOCK_GROUP) {
+            let k1 = (k0 + BLOCK_GROUP).min(self.len());
+            let (h, t) = rest.split_at_mut(self.fac_start[k1] - self.fac_start[k0]);
+            groups.push((k0..k1, h));
             rest = t;
         }
-        chunks::map_pieces(super::parallel(self.members.len()), parts, one);
+        chunks::map_pieces(super::parallel(self.members.len()), groups, |g, (blocks, fs)| {
+            let _span = crate::spans::chunk("block_factor", g);
+            let base = self.fac_start[blocks.start];
+            for k in blocks {
+                one(k, &mut fs[self.fac_start[k] - base..self.fac_start[k + 1] - base]);
+            }
+        });
     }
 
     /// y = A_BB^-1 r_B for every block B, the blocks' solutions side by side in block order
@@ -300,7 +310,8 @@ impl Blocks {
             groups.push((k0..k1, h));
             rest = t;
         }
-        chunks::map_pieces(super::parallel(self.members.len()), groups, |_, (blocks, ys)| {
+        chunks::map_pieces(super::parallel(self.members.len()), groups, |g, (blocks, ys)| {
+            let _span = crate::spans::chunk("block_solve", g);
             let base = self.start[blocks.start] as usize;
             for k in blocks {
                 let (a, e) = (self.start[k] as usize - base, self.start[k + 1] as usize - base);
@@ -317,6 +328,7 @@ impl Blocks {
         self.solve_blocks(fac, r, y);
         let (y, slot) = (&y[..], &self.slot[..]);
         chunks::sum(super::parallel(z.len()), chunks::FLUID, z, |k, zc| {
+            let _span = crate::spans::chunk("block_apply", k);
             let r0 = k * chunks::FLUID;
             let m = zc.len();
             let last = y.len() - 1;
@@ -618,6 +630,7 @@ pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System) 
     // rows in fixed chunks; each chunk writes its rows' entries of `vals`, `head` and `tail`
     let tail_at = |i: usize| if pw > 0 { ts[i] as usize } else { 0 };
     let chunk = |k: usize, (d, b, vals, head, tail): (&mut [f64], &mut [f64], &mut [f64], &mut [f64], &mut [f64])| {
+        let _span = crate::spans::chunk("fluid_assembly", k);
         let (r0, m) = (k * chunks::FLUID, d.len());
         let (base, tbase) = (st.m_start[r0] as usize, tail_at(r0));
         let head = &mut head[..m * pw];
@@ -818,6 +831,7 @@ impl SpdSolver {
         // dinv = 1 / d; r = b - A x, z = r / d, p = z; sums r.z, r.r and b.b (as `dot`)
         let xs: &[f64] = pdir;
         let [mut rz, rr, bb] = chunks::sum(par, C, (&mut w.dinv[..], &mut *r, &mut *z), |k, (dc, rc, zc)| {
+            let _span = crate::spans::chunk("cg_residual", k);
             let r0 = k * C;
             let bc = &b[r0..r0 + rc.len()];
             for (di, &d) in dc.iter_mut().zip(&diag[r0..r0 + rc.len()]) {
@@ -840,6 +854,7 @@ impl SpdSolver {
             // ap = A p; p.ap
             let ps: &[f64] = pdir;
             let pap = chunks::sum(par, C, &mut *ap, |k, apc| {
+                let _span = crate::spans::chunk("cg_product", k);
                 let r0 = k * C;
                 product_rows(ps, r0, apc);
                 [serial_dot(&ps[r0..r0 + apc.len()], apc)]
@@ -851,6 +866,7 @@ impl SpdSolver {
             // x += alpha p; r -= alpha ap; z = r / d; sums r.z and r.r
             let (aps, ps): (&[f64], &[f64]) = (ap, pdir);
             let [mut rz_new, rr] = chunks::sum(par, C, (&mut *x, &mut *r, &mut *z), |k, (xc, rc, zc)| {
+                let _span = crate::spans::chunk("cg_update", k);
                 let (r0, m) = (k * C, xc.len());
                 step_rows(alpha, &ps[r0..r0 + m], &aps[r0..r0 + m], &dinv[r0..r0 + m], xc, rc, zc)
             });
@@ -861,6 +877,7 @@ impl SpdSolver {
             rz = rz_new;
             let zs: &[f64] = z;
             chunks::map(par, C, &mut pdir[..n], |k, pc| {
+                let _span = crate::spans::chunk("cg_direction", k);
                 let (r0, m) = (k * C, pc.len());
                 for (pi, &zi) in pc.iter_mut().zip(&zs[r0..r0 + m]) {
                     *pi = zi + beta * *pi;

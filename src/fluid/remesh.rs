@@ -250,7 +250,8 @@ pub fn topology_changed(net: &Network, c: &Contacts, x: &[f64], y: &[f64], r: &[
     }
     // the first interaction whose pair is not before edge e's
     let first_at = |e: usize| crate::csr::first_pair_not_before(c.i, c.j, None, net.edge_pairs[e]);
-    let found = crate::chunks::map(super::parallel(ne), crate::chunks::FLUID, 0..ne, |_, edges| {
+    let found = crate::chunks::map(super::parallel(ne), crate::chunks::FLUID, 0..ne, |k, edges| {
+        let _span = crate::spans::chunk("fluid_remesh_check", k);
         let (e0, e1) = (edges.start, edges.end);
         let k0 = if e0 == 0 { 0 } else { first_at(e0) };
         let k1 = if e1 == ne { ni } else { first_at(e1) };

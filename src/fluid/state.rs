@@ -243,7 +243,7 @@ impl FluidState {
     pub fn water_fractions_into(&self, fp: &FluidParams, out: &mut Vec<f64>) {
         let e = fp.eos;
         let (wm, am, v, fl, p) = (&self.water_mass, &self.air_mass, &self.volume, &self.volume_floor, &self.pressure);
-        super::map_into(out, self.network.n_cells(), |c| e.fractions(wm[c], am[c], v[c].max(fl[c]), p[c]).0.clamp(0.0, 1.0));
+        super::map_into("fluid_fractions", out, self.network.n_cells(), |c| e.fractions(wm[c], am[c], v[c].max(fl[c]), p[c]).0.clamp(0.0, 1.0));
     }
 }
 

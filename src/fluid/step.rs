@@ -164,6 +164,7 @@ impl FluidState {
         let floor = &self.volume_floor;
         let e = fp.eos;
         let one = |k: usize, (v, mw, ma, p, cav): (&mut [f64], &mut [f64], &mut [f64], &mut [f64], &mut [u32])| -> Partial {
+            let _span = crate::spans::chunk("fluid_local", k);
             let mut s = [0.0, 0.0, f64::NEG_INFINITY, 0.0, 0.0];
             // the chunk's views of the per-cell arrays, all of its length (no bounds checks in
             // the loops)
@@ -239,19 +240,16 @@ impl FluidState {
         let st = &w.structure;
         pressure::assemble(g, st, &w.coef, &mut w.system);
         let dw = &self.dp_warm;
-        super::map_into(&mut w.x, st.rows.len(), |i| dw[st.rows[i] as usize]);
+        super::map_into("cg_start", &mut w.x, st.rows.len(), |i| dw[st.rows[i] as usize]);
         let sys = &w.system;
         let padded = st.padded.as_ref().map(|pattern| pressure::Padded { pattern, values: &sys.padded });
         let a = pressure::SpdRows { start: &st.m_start, col: &st.m_col, vals: &sys.vals, diag: &sys.diag, blocks: Some(&st.blocks), padded };
         let info = w.solver.solve_rows(a, &sys.b, &mut w.x, fp.solver);
         let (uid, x) = (&st.uid, &w.x);
         // per cell in one pass: the new pressure, and its change (the next solve's start)
-        super::map_pair_into(
-            &mut w.pn,
-            &mut self.dp_warm,
-            nc,
-            |c| if uid[c] != u32::MAX { (p[c] + x[uid[c] as usize], x[uid[c] as usize]) } else { (e.p0, 0.0) },
-        );
+        super::map_pair_into("fluid_pressures", &mut w.pn, &mut self.dp_warm, nc, |c| {
+            if uid[c] != u32::MAX { (p[c] + x[uid[c] as usize], x[uid[c] as usize]) } else { (e.p0, 0.0) }
+        });
         let pn = &w.pn;
         let veff = &w.veff;
         let inflow = {
@@ -283,6 +281,7 @@ fn cell_coefficients(e: &Eos, fp: &FluidParams, h: f64, [volume, floor, wm, am, 
     coef.resize(nc, [0.0; 3]);
     let (mu_w, mu_a) = (fp.mu_w, fp.mu_a);
     chunks::map(super::parallel(nc), chunks::FLUID, (&mut veff[..], &mut coef[..]), |k, (veff, coef)| {
+        let _span = crate::spans::chunk("fluid_coefficients", k);
         let c0 = k * chunks::FLUID;
         for b0 in (0..veff.len()).step_by(COEF_BLOCK) {
             let m = COEF_BLOCK.min(veff.len() - b0);
@@ -315,7 +314,7 @@ fn inertial_conductances(
     p: &[f64],
     out: &mut Vec<f64>,
 ) {
-    super::map_into(out, net.n_channels(), |q| {
+    super::map_into("fluid_inertia", out, net.n_channels(), |q| {
         let g = net.channel_conductance[q];
         let (w, l) = (net.channel_width[q], net.channel_length[q]);
         let [a, b] = net.channel_cells[q];

@@ -71,7 +71,7 @@ fn explicit(
 ) -> Option<f64> {
     let nc = net.n_cells();
     let ms: &[f64] = m;
-    super::map_into(rec, nc, |c| [p[c], ms[c], v_eff[c]]);
+    super::map_into("fluid_transport", rec, nc, |c| [p[c], ms[c], v_eff[c]]);
     let rec: &[[f64; 3]] = rec;
     let flux = |k: usize, a: [f64; 3], b: [f64; 3]| -> f64 {
         // mass carried from a to b over h (negative when b is upwind); the upwind cell is a
@@ -106,6 +106,7 @@ fn explicit(
     // third of the exchanges go implicit).
     let over = std::sync::atomic::AtomicBool::new(false);
     let worst = chunks::map(super::parallel(nc), chunks::FLUID, &mut next[..], |q, out| {
+        let _span = crate::spans::chunk("fluid_transport", q);
         if over.load(std::sync::atomic::Ordering::Relaxed) {
             return f64::INFINITY;
         }

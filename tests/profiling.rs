@@ -1,6 +1,6 @@
 //! Profiling as a feature: `run --profile` writes a Chrome trace (stage spans per step over the
-//! window, per-worker chunk spans, counters per output interval) without changing any state
-//! hash; `mesofrac bench` prints per-stage rates, the machine and a JSON line.
+//! window, per-worker chunk spans of the DEM and fluid loops, counters per output interval, and
+//! their summary table) without changing any state hash; `mesofrac bench` prints per-stage rates, the machine and a JSON line.
 
 mod common;
 use common::*;
@@ -50,6 +50,16 @@ fn profiled_run_has_the_hashes_of_a_plain_run_and_a_valid_trace() {
         assert_eq!(n, 20, "{stage}: one span per step of the 20-step window");
     }
     assert!(spans.iter().any(|e| !e["args"]["chunk"].is_null()), "per-chunk worker spans");
+    // the pore fluid's loops mark their chunks too, named by the loop
+    for l in ["fluid_local", "fluid_forces", "fluid_assembly", "cg_product"] {
+        assert!(spans.iter().any(|e| e["name"] == l && !e["args"]["chunk"].is_null()), "chunk spans of {l}");
+    }
+    let table = std::fs::read_to_string(prof.join("profile_summary.md")).expect("profile_summary.md");
+    assert!(table.contains("Steps 100..120 (20 recorded), 2 worker(s)"), "{table}");
+    for row in ["| fluid_flow | ", "| contacts | contacts | ", "| fluid_local | fluid_flow | ", "| cg_product | fluid_flow | "] {
+        assert!(table.contains(row), "{row} in\n{table}");
+    }
+    assert!(!plain.join("profile_summary.md").exists());
     for e in &spans {
         assert!(e["ts"].as_f64().is_some() && e["dur"].as_f64().unwrap() >= 0.0, "{e}");
     }

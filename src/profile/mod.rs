@@ -4,6 +4,7 @@
 //! Nothing here reaches the state: timers and trace events are side records, so a run with
 //! or without profiling has the same hashes (tests/profiling.rs).
 
+pub mod summary;
 pub mod trace;
 
 /// What the numbers were measured on.

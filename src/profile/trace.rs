@@ -3,8 +3,9 @@
 //!
 //! - A span ("X" event) per stage per step for a window of K consecutive steps (default 100,
 //!   from the first step the run takes, or from STEP), on the track of the thread that drove
-//!   the step; inside the parallel DEM stages a span per fixed chunk on the track of the rayon
-//!   worker that ran it (`crate::spans`), so load balance and idle time are visible.
+//!   the step; inside the parallel DEM and pore-fluid stages a span per fixed chunk, named by
+//!   its loop, on the track of the rayon worker that ran it (`crate::spans`), so load balance
+//!   and idle time are visible. `profile_summary.md` beside it tabulates them (`super::summary`).
 //! - Counters ("C" events) at every output interval (`output.every`) of the whole run:
 //!   interactions (bonds, frictional contacts, candidates), contact-list rebuilds, fluid
 //!   remeshes, pressure-solver iterations and exchanges (cumulative), the last solve's relative

@@ -116,8 +116,11 @@ pub(super) fn drive(job: &mut Job, opts: &RunOptions) -> Result<Summary> {
     if let (Some(t), Some(d)) = (&trace, &job.dir) {
         job.pipeline.trace_window = None;
         let stages = serde_json::to_value(&summary.stage_seconds).unwrap_or_default();
-        let text = t.render(&crate::spans::take(), &crate::profile::Machine::detect(), threads, &stages);
+        let spans = crate::spans::take();
+        let text = t.render(&spans, &crate::profile::Machine::detect(), threads, &stages);
         atomic_write(&d.root.join("profile.json"), text.as_bytes())?;
+        let table = crate::profile::summary::summarize(&spans, threads).markdown([t.first, t.end]);
+        atomic_write(&d.root.join("profile_summary.md"), table.as_bytes())?;
     }
     if let (Some(cells), Some(rows)) = (summary.cells_at_pressure_cap, summary.curve_rows_at_pressure_cap)
         && (cells > 0 || rows > 0)

@@ -54,7 +54,7 @@ pub struct StepScratch {
     key: (u64, usize, usize),
     /// Per cell: PORE, DRAINED or RESERVOIR; and whether its content is fixed (a reservoir).
     kind: Vec<u8>,
-    fixed: Vec<bool>,
+    fixed: transport::FixedCells,
     /// Per cell: V_eff, and [c V_eff / h, lambda, p].
     veff: Vec<f64>,
     coef: Vec<[f64; 3]>,
@@ -114,7 +114,7 @@ impl StepScratch {
         }
         self.key = key;
         self.kind = cell_kinds(net, fp);
-        self.fixed = self.kind.iter().map(|&k| k == RESERVOIR).collect();
+        self.fixed = transport::FixedCells::from_flags(self.kind.iter().map(|&k| k == RESERVOIR).collect());
         let drained: Vec<bool> = self.kind.iter().map(|&k| k != PORE).collect();
         self.structure.ensure(net, remeshes, &drained);
     }

@@ -24,6 +24,22 @@
 use super::network::{CellChannels, Network};
 use crate::chunks;
 
+/// The fixed cells of a network (reservoirs: the outside, whose content the transport keeps):
+/// a flag per cell, and the same cells as a list, ascending (the explicit update books their
+/// exchange from the list rather than from a scan of every cell's flag).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FixedCells {
+    pub flag: Vec<bool>,
+    pub list: Vec<u32>,
+}
+
+impl FixedCells {
+    pub fn from_flags(flag: Vec<bool>) -> FixedCells {
+        let list = (0..flag.len() as u32).filter(|&c| flag[c as usize]).collect();
+        FixedCells { flag, list }
+    }
+}
+
 /// Largest fraction of a phase a cell may lose over an exchange for the explicit update.
 pub const EXPLICIT_LIMIT: f64 = 0.5;
 
@@ -62,7 +78,7 @@ fn explicit(
     cells: &CellChannels,
     p: &[f64],
     v_eff: &[f64],
-    fixed: &[bool],
+    fixed: &FixedCells,
     m: &mut Vec<f64>,
     mu: f64,
     h: f64,
@@ -84,7 +100,7 @@ fn explicit(
     // (0 for a fixed or empty cell) and its new mass m - sum of its fluxes; the new masses are
     // kept only when no cell loses more than the limit.
     let cell = |c: usize| -> (f64, f64) {
-        if fixed[c] {
+        if fixed.flag[c] {
             return (0.0, ms[c]);
         }
         let rc = rec[c];
@@ -129,7 +145,8 @@ fn explicit(
     }
     // what the fixed cells gave (their content does not change)
     let mut inflow = 0.0;
-    for c in (0..nc).filter(|&c| fixed[c]) {
+    for &c in &fixed.list {
+        let c = c as usize;
         for (k, o) in cells.of_cell(c) {
             inflow += flux(k, rec[c], rec[o]);
         }
@@ -226,7 +243,7 @@ pub fn advect(
     cells: &CellChannels,
     p: &[f64],
     v_eff: &[f64],
-    fixed: &[bool],
+    fixed: &FixedCells,
     masses: &mut [&mut Vec<f64>],
     mu: &[f64],
     h: f64,
@@ -261,7 +278,7 @@ pub fn advect(
                 incoming += carried[f as usize];
             }
             let outs = &out_list[out_start[u] as usize..out_start[u + 1] as usize];
-            if fixed[u] {
+            if fixed.flag[u] {
                 // the outside gives at its own (fixed) content and takes what arrives
                 inflow[ph] -= incoming;
                 let rate = m[u] / (mu_p * v_eff[u]);
@@ -325,7 +342,7 @@ mod tests {
         }
         let v: Vec<f64> = net.cell_volume.clone();
         let mu = 1e-3;
-        let fixed = vec![false; 3];
+        let fixed = FixedCells::from_flags(vec![false; 3]);
         let mut w = TransportWork::default();
         // water in the bottom pore only
         let full = |m: &mut Vec<f64>| {

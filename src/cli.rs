@@ -167,7 +167,8 @@ pub struct RunArgs {
     pub max_particles: u64,
     /// Write DIR/profile.json (Chrome trace event format: Perfetto, chrome://tracing): a
     /// span per stage per step and per parallel chunk for a window of steps, counters at
-    /// every output interval. Does not change any result.
+    /// every output interval; and DIR/profile_summary.md, the window's stages and loops per
+    /// worker as tables. Does not change any result.
     #[arg(long)]
     pub profile: bool,
     /// Steps in the profile's span window.

@@ -1,7 +1,8 @@
 //! Worker spans for the profile of a run (`mesofrac run --profile`, `crate::profile::trace`).
 //!
-//! The parallel loops of the DEM and pore-fluid stages mark each fixed chunk they process with
-//! [`chunk`], named by the loop (`contacts`, `fluid_local`, `cg_product`, ...).
+//! The parallel loops of the DEM and pore-fluid stages that run every step mark each fixed
+//! chunk they process with [`chunk`], named by the loop (`contacts`, `fluid_local`,
+//! `cg_product`, ...); the network rebuilds and the output passes do not.
 //! While a trace window is open the spans are collected with the index of the rayon worker that
 //! ran them; otherwise a span costs one relaxed atomic load. Spans are side records: nothing
 //! here reaches the state, so profiling cannot change a hash. One recording per process at a

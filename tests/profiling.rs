@@ -57,9 +57,13 @@ fn profiled_run_has_the_hashes_of_a_plain_run_and_a_valid_trace() {
     let table = std::fs::read_to_string(prof.join("profile_summary.md")).expect("profile_summary.md");
     assert!(table.contains("Steps 100..120 (20 recorded), 2 worker(s)"), "{table}");
     for row in ["| fluid_flow | ", "| contacts | contacts | ", "| fluid_local | fluid_flow | ", "| cg_product | fluid_flow | "] {
-        assert!(table.contains(row), "{row} in\n{table}");
+        assert!(table.lines().any(|l| l.starts_with(row)), "{row} in\n{table}");
     }
     assert!(!plain.join("profile_summary.md").exists());
+    // a later run into the same directory without --profile leaves neither file behind
+    let o = mesofrac(&["run", s.to_str().unwrap(), "--out", prof.to_str().unwrap(), "--quiet", "--force", "--threads", "2"]);
+    ok(&o, "forced plain run");
+    assert!(!prof.join("profile.json").exists() && !prof.join("profile_summary.md").exists(), "--force left the profile of the earlier run");
     for e in &spans {
         assert!(e["ts"].as_f64().is_some() && e["dur"].as_f64().unwrap() >= 0.0, "{e}");
     }

@@ -123,8 +123,8 @@ where
 /// item is computed alone, so the results do not depend on it. (Fixed chunks rather than
 /// rayon's `par_extend`, which had no chunk for a profile to mark; the two measured the same.)
 pub(crate) fn map_into<T: Send + Clone + Default, F: Fn(usize) -> T + Sync>(name: &'static str, out: &mut Vec<T>, n: usize, f: F) {
-    // every item is written below: only a longer vector is filled first
-    out.truncate(n);
+    // a shorter vector is first extended with defaults (a longer one cut); every item is then
+    // overwritten
     out.resize(n, T::default());
     crate::chunks::map(parallel(n), crate::chunks::FLUID, &mut out[..], |k, chunk| {
         let _span = crate::spans::chunk(name, k);

@@ -1091,7 +1091,7 @@ pub fn update_geometry_with(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], 
         }
         a
     };
-    super::map_into("fluid_walls", &mut wv, nw, one);
+    super::map_into("fluid_wall_vectors", &mut wv, nw, one);
     // forces use the rate vectors too: the fluid's power on the particles then equals
     // -sum (p - p0) dV/dt exactly (the coupling is symmetric and conserves energy); a sweep on
     // an edge between two cells pushes its end particles with the pressure difference across
@@ -1099,14 +1099,14 @@ pub fn update_geometry_with(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], 
     let par = super::parallel(nw);
     let wvs = &wv[..];
     crate::chunks::map(par, crate::chunks::FLUID, (&mut net.wall_ax[..], &mut net.wall_ay[..]), |q, (ax, ay)| {
-        let _span = crate::spans::chunk("fluid_walls", q);
+        let _span = crate::spans::chunk("fluid_wall_forces", q);
         for (t, (ax, ay)) in ax.iter_mut().zip(ay.iter_mut()).enumerate() {
             [*ax, *ay] = wvs[q * crate::chunks::FLUID + t];
         }
     });
     let cell_wall = &net.cell_wall;
     crate::chunks::map(par, crate::chunks::FLUID, (&mut net.wall_rx[..], &mut net.wall_ry[..]), |q, (rx, ry)| {
-        let _span = crate::spans::chunk("fluid_walls", q);
+        let _span = crate::spans::chunk("fluid_wall_rates", q);
         for (t, (rx, ry)) in rx.iter_mut().zip(ry.iter_mut()).enumerate() {
             [*rx, *ry] = wvs[cell_wall[q * crate::chunks::FLUID + t] as usize];
         }

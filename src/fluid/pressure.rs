@@ -259,22 +259,29 @@ impl Blocks {
                 }
             }
         };
-        // in the fixed groups of `BLOCK_GROUP` blocks of `solve_blocks` (with triangle cells a
-        // task per block was 11.6k tasks of 0.2 us on average, too many to mark in a profile;
-        // the two run alike)
+        // in the groups of `solve_blocks` (with triangle cells a task per block was 11.6k
+        // tasks of 0.2 us on average, too many to mark in a profile; the two ran alike)
+        self.in_groups("block_factor", fac, |k| self.fac_start[k], one);
+    }
+
+    /// `per_block(k, the slice of block k)` for every block, in fixed groups of `BLOCK_GROUP`
+    /// consecutive blocks (in parallel on large systems), each group marked `name` in a
+    /// profile; block k's slice of `data` is `at(k)..at(k + 1)` (`at(0)` = 0). Each block is
+    /// computed alone, so the results do not depend on the grouping.
+    fn in_groups(&self, name: &'static str, data: &mut [f64], at: impl Fn(usize) -> usize + Sync, per_block: impl Fn(usize, &mut [f64]) + Sync) {
         let mut groups: Vec<(std::ops::Range<usize>, &mut [f64])> = Vec::with_capacity(self.len().div_ceil(BLOCK_GROUP));
-        let mut rest: &mut [f64] = fac;
+        let mut rest: &mut [f64] = data;
         for k0 in (0..self.len()).step_by(BLOCK_GROUP) {
             let k1 = (k0 + BLOCK_GROUP).min(self.len());
-            let (h, t) = rest.split_at_mut(self.fac_start[k1] - self.fac_start[k0]);
+            let (h, t) = rest.split_at_mut(at(k1) - at(k0));
             groups.push((k0..k1, h));
             rest = t;
         }
-        chunks::map_pieces(super::parallel(self.members.len()), groups, |g, (blocks, fs)| {
-            let _span = crate::spans::chunk("block_factor", g);
-            let base = self.fac_start[blocks.start];
+        chunks::map_pieces(super::parallel(self.members.len()), groups, |g, (blocks, piece)| {
+            let _span = crate::spans::chunk(name, g);
+            let base = at(blocks.start);
             for k in blocks {
-                one(k, &mut fs[self.fac_start[k] - base..self.fac_start[k + 1] - base]);
+                per_block(k, &mut piece[at(k) - base..at(k + 1) - base]);
             }
         });
     }
@@ -302,22 +309,7 @@ impl Blocks {
             }
         };
         y.resize(self.members.len(), 0.0);
-        let mut groups: Vec<(std::ops::Range<usize>, &mut [f64])> = Vec::with_capacity(self.len().div_ceil(BLOCK_GROUP));
-        let mut rest: &mut [f64] = y;
-        for k0 in (0..self.len()).step_by(BLOCK_GROUP) {
-            let k1 = (k0 + BLOCK_GROUP).min(self.len());
-            let (h, t) = rest.split_at_mut((self.start[k1] - self.start[k0]) as usize);
-            groups.push((k0..k1, h));
-            rest = t;
-        }
-        chunks::map_pieces(super::parallel(self.members.len()), groups, |g, (blocks, ys)| {
-            let _span = crate::spans::chunk("block_solve", g);
-            let base = self.start[blocks.start] as usize;
-            for k in blocks {
-                let (a, e) = (self.start[k] as usize - base, self.start[k + 1] as usize - base);
-                solve(k, &mut ys[a..e]);
-            }
-        });
+        self.in_groups("block_solve", y, |k| self.start[k] as usize, solve);
     }
 
     /// The block preconditioner on z (which holds the Jacobi values r / d): z_B = A_BB^-1 r_B

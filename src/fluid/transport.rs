@@ -26,17 +26,35 @@ use crate::chunks;
 
 /// The fixed cells of a network (reservoirs: the outside, whose content the transport keeps):
 /// a flag per cell, and the same cells as a list, ascending (the explicit update books their
-/// exchange from the list rather than from a scan of every cell's flag).
+/// exchange from the list rather than from a scan of every cell's flag). Made only from the
+/// flags, so the two always agree.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct FixedCells {
-    pub flag: Vec<bool>,
-    pub list: Vec<u32>,
+    flag: Vec<bool>,
+    list: Vec<u32>,
 }
 
 impl FixedCells {
+    /// The fixed cells whose flag (one per cell) is set.
     pub fn from_flags(flag: Vec<bool>) -> FixedCells {
         let list = (0..flag.len() as u32).filter(|&c| flag[c as usize]).collect();
         FixedCells { flag, list }
+    }
+    /// Whether cell c is fixed.
+    #[inline]
+    pub fn is_fixed(&self, c: usize) -> bool {
+        self.flag[c]
+    }
+    /// The fixed cells, ascending.
+    pub fn list(&self) -> &[u32] {
+        &self.list
+    }
+    /// Cells covered (fixed or not).
+    pub fn len(&self) -> usize {
+        self.flag.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.flag.is_empty()
     }
 }
 
@@ -87,7 +105,7 @@ fn explicit(
 ) -> Option<f64> {
     let nc = net.n_cells();
     let ms: &[f64] = m;
-    super::map_into("fluid_transport", rec, nc, |c| [p[c], ms[c], v_eff[c]]);
+    super::map_into("fluid_transport_records", rec, nc, |c| [p[c], ms[c], v_eff[c]]);
     let rec: &[[f64; 3]] = rec;
     let flux = |k: usize, a: [f64; 3], b: [f64; 3]| -> f64 {
         // mass carried from a to b over h (negative when b is upwind); the upwind cell is a
@@ -100,7 +118,7 @@ fn explicit(
     // (0 for a fixed or empty cell) and its new mass m - sum of its fluxes; the new masses are
     // kept only when no cell loses more than the limit.
     let cell = |c: usize| -> (f64, f64) {
-        if fixed.flag[c] {
+        if fixed.is_fixed(c) {
             return (0.0, ms[c]);
         }
         let rc = rec[c];
@@ -145,7 +163,7 @@ fn explicit(
     }
     // what the fixed cells gave (their content does not change)
     let mut inflow = 0.0;
-    for &c in &fixed.list {
+    for &c in fixed.list() {
         let c = c as usize;
         for (k, o) in cells.of_cell(c) {
             inflow += flux(k, rec[c], rec[o]);
@@ -250,6 +268,7 @@ pub fn advect(
     w: &mut TransportWork,
 ) -> [f64; 2] {
     let mut inflow = [0.0; 2];
+    assert_eq!(fixed.len(), net.n_cells(), "fixed cells of another network");
     let mut done = [false; 2];
     for (ph, m) in masses.iter_mut().enumerate() {
         if m.iter().all(|&v| v == 0.0) {
@@ -278,7 +297,7 @@ pub fn advect(
                 incoming += carried[f as usize];
             }
             let outs = &out_list[out_start[u] as usize..out_start[u + 1] as usize];
-            if fixed.flag[u] {
+            if fixed.is_fixed(u) {
                 // the outside gives at its own (fixed) content and takes what arrives
                 inflow[ph] -= incoming;
                 let rate = m[u] / (mu_p * v_eff[u]);

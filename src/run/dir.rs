@@ -2,7 +2,8 @@
 //! the snapshots (`replay/run.json`, `replay/peak_positions.bin`).
 //!
 //! Layout:
-//! - `summary.json`, `curve.csv`, pictures (`*.png`), VTK (`*.pvd`, `vtk/`), `profile.json`;
+//! - `summary.json`, `curve.csv`, pictures (`*.png`), VTK (`*.pvd`, `vtk/`), `profile.json` and
+//!   `profile_summary.md`;
 //! - `replay/scene.toml` (the exact input), `replay/run.json` (threads), `replay/manifest.csv`
 //!   (step, time_s, state_hash at `output.hash_every`), `replay/snap_<step>.mfs` snapshots at
 //!   `output.snapshot_every` (and step 0), `replay/final.mfs`, `replay/peak_positions.bin`;
@@ -134,6 +135,7 @@ pub const RUN_OUTPUTS: &[&str] = &[
     "displacement.png",
     "pore_pressure.png",
     "profile.json",
+    "profile_summary.md",
     "particles.pvd",
     "bonds.pvd",
     "cells.pvd",

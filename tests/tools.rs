@@ -1,0 +1,53 @@
+//! The scripts of tools/ as a user runs them (python3 on PATH; .ci/run installs it when absent).
+
+mod common;
+use common::*;
+use std::path::Path;
+use std::process::Command;
+
+/// `python3 tools/ab_runs.py ARGS` from the repository root.
+fn ab_runs(args: &[&str]) -> std::process::Output {
+    Command::new("python3").arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tools/ab_runs.py")).args(args).output().expect("run python3")
+}
+
+/// A shell script at `path` that runs mesofrac with `extra` appended to its arguments: a
+/// stand-in for another build.
+fn wrapper(path: &Path, extra: &str) {
+    std::fs::write(path, format!("#!/bin/sh\nexec '{}' \"$@\" {extra}\n", exe().display())).unwrap();
+    let mut perm = std::fs::metadata(path).unwrap().permissions();
+    std::os::unix::fs::PermissionsExt::set_mode(&mut perm, 0o755);
+    std::fs::set_permissions(path, perm).unwrap();
+}
+
+#[test]
+fn ab_runs_alternates_builds_and_checks_their_hashes() {
+    let t = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/small_wet.toml")).unwrap();
+    let scene = write_scene(t.path(), "s.toml", &text);
+    let s = scene.to_str().unwrap();
+    let runs = t.path().join("runs");
+    let exe = exe();
+    let (a, b) = (format!("before={}", exe.display()), format!("after={}", exe.display()));
+    let o = ab_runs(&[s, "--build", &a, "--build", &b, "--rounds", "2", "--steps", "30", "--out", runs.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = stdout(&o);
+    for row in ["| stage | before | after |", "| fluid_flow | ", "| contacts | ", "| wall | ", "| fluid / DEM | "] {
+        assert!(out.lines().any(|l| l.starts_with(row)), "{row} in\n{out}");
+    }
+    assert!(out.contains("same final hash in every run"), "{out}");
+    for d in ["before_r0", "after_r0", "before_r1", "after_r1"] {
+        assert!(runs.join(d).join("summary.json").exists(), "{d}");
+    }
+    // builds that end apart are reported: 30 against 31 steps
+    let (wa, wb) = (t.path().join("a.sh"), t.path().join("b.sh"));
+    wrapper(&wa, "--steps 30");
+    wrapper(&wb, "--steps 31");
+    let (a, b) = (format!("a={}", wa.display()), format!("b={}", wb.display()));
+    let o = ab_runs(&[s, "--build", &a, "--build", &b, "--rounds", "1"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("different state hashes"), "{}", stderr(&o));
+    // one build is not a comparison
+    let o = ab_runs(&[s, "--build", &a]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("at least two"), "{}", stderr(&o));
+}

@@ -104,6 +104,17 @@ impl Grid {
         Cells::new(cols, rows, self.nx)
     }
 
+    /// The cells of [`Grid::near`] as one run of consecutive ids per row, rows ascending:
+    /// (first, last) ids of each row's cells. The runs concatenated are `near`'s cells in its
+    /// order, so the points of [`Bins::run`] over them come in the order of `near`.
+    #[inline]
+    pub fn near_rows(&self, cx: usize, cy: usize, reach: usize) -> impl Iterator<Item = (usize, usize)> + use<> {
+        let (c0, c1) = (cx.saturating_sub(reach), (cx + reach).min(self.nx - 1));
+        let (r0, r1) = (cy.saturating_sub(reach), (cy + reach).min(self.ny - 1));
+        let nx = self.nx;
+        (r0..=r1).map(move |r| (r * nx + c0, r * nx + c1))
+    }
+
     /// The cells that meet the box [x_lo, x_hi] x [y_lo, y_hi] [m] (clamped to the grid), in
     /// the order of [`Grid::near`].
     #[inline]
@@ -191,6 +202,13 @@ impl Bins {
     #[inline]
     pub fn of(&self, c: usize) -> &[u32] {
         &self.items[self.start[c] as usize..self.start[c + 1] as usize]
+    }
+
+    /// Where the points of the cells `first..=last` lie in `items` (cell by cell, each
+    /// ascending): one range, since a cell's points follow the previous cell's.
+    #[inline]
+    pub fn run(&self, first: usize, last: usize) -> std::ops::Range<usize> {
+        self.start[first] as usize..self.start[last + 1] as usize
     }
 }
 

@@ -57,7 +57,23 @@ impl Adjacency {
 pub struct CollideScratch {
     /// The particles binned on the search grid.
     bins: Bins,
+    /// What the search reads of each particle, in the bins' order (`Bins::items`): the points
+    /// of a row of neighbour cells are one contiguous slice, not loads scattered over five
+    /// particle arrays.
+    probes: Vec<Probe>,
     next: Interactions,
+}
+
+/// A particle as the contact search reads it.
+#[derive(Clone, Copy, Debug, Default)]
+struct Probe {
+    /// Centre and radius [m].
+    x: f64,
+    y: f64,
+    r: f64,
+    clump: u32,
+    /// Its index in the particle arrays.
+    index: u32,
 }
 
 /// The grid of the contact search: the particles' bounding box in cells at least one reach
@@ -77,22 +93,23 @@ fn search_grid(p: &Particles, skin: f64) -> Grid {
 }
 
 /// The partners j > i of particle i closer than r_i + r_j + skin and not in its clump, into
-/// `mine`, ascending.
+/// `mine`, ascending. The neighbour cells are read a row of cells at a time from `probes`
+/// (the particles in bin order): the same points in the same order as cell by cell.
 #[inline]
-fn partners(p: &Particles, g: &Grid, bins: &Bins, skin: f64, i: usize, mine: &mut Vec<u32>) {
+fn partners(p: &Particles, g: &Grid, bins: &Bins, probes: &[Probe], skin: f64, i: usize, mine: &mut Vec<u32>) {
     let (cx, cy) = g.coords(bins.cell_of[i] as usize);
     let (xi, yi, ri, ki) = (p.x[i], p.y[i], p.radius[i], p.clump[i]);
+    let iu = i as u32;
     mine.clear();
-    for cell in g.near(cx, cy, 1) {
-        for &j in bins.of(cell) {
-            let ju = j as usize;
-            if ju <= i || (ki != NO_CLUMP && p.clump[ju] == ki) {
+    for (first, last) in g.near_rows(cx, cy, 1) {
+        for q in &probes[bins.run(first, last)] {
+            if q.index <= iu || (ki != NO_CLUMP && q.clump == ki) {
                 continue;
             }
-            let (dx, dy) = (p.x[ju] - xi, p.y[ju] - yi);
-            let reach = ri + p.radius[ju] + skin;
+            let (dx, dy) = (q.x - xi, q.y - yi);
+            let reach = ri + q.r + skin;
             if dx * dx + dy * dy < reach * reach {
-                mine.push(j);
+                mine.push(q.index);
             }
         }
     }
@@ -108,11 +125,17 @@ pub fn candidate_pairs(p: &Particles, skin: f64, scratch: &mut CollideScratch) -
     let g = search_grid(p, skin);
     g.bin(&p.x, &p.y, &mut scratch.bins);
     let bins = &scratch.bins;
+    scratch.probes.clear();
+    scratch.probes.extend(bins.items.iter().map(|&k| {
+        let k = k as usize;
+        Probe { x: p.x[k], y: p.y[k], r: p.radius[k], clump: p.clump[k], index: k as u32 }
+    }));
+    let probes = &scratch.probes[..];
     let parts: Vec<Vec<(u32, u32)>> = chunks::map(true, chunks::DEM, 0..n, |_, items| {
         let mut out = Vec::new();
         let mut mine: Vec<u32> = Vec::with_capacity(16);
         for i in items {
-            partners(p, &g, bins, skin, i, &mut mine);
+            partners(p, &g, bins, probes, skin, i, &mut mine);
             out.extend(mine.iter().map(|&j| (i as u32, j)));
         }
         out
@@ -203,5 +226,39 @@ mod tests {
         let pairs = candidate_pairs(&p, 0.2 * r, &mut sc);
         assert_eq!(pairs, vec![(0, 1), (2, 3)]);
         assert!(sc.bins.start.len() <= 1025, "{} grid cells", sc.bins.start.len() - 1);
+    }
+
+    /// The grid search lists exactly the pairs a comparison of every pair finds: radii that
+    /// differ by 3x, points on cell borders and outside the box, and rigid clumps whose pairs
+    /// are left out.
+    #[test]
+    fn candidate_pairs_are_every_pair_within_reach() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        let mut p = Particles::default();
+        for k in 0..600 {
+            let r = 1e-4 * (1.0 + 2.0 * rng.random::<f64>());
+            let (x, y) = if k % 50 == 0 { (1e-4 * (k / 50) as f64, 0.0) } else { (rng.random::<f64>() * 6e-3, rng.random::<f64>() * 6e-3) };
+            p.push(x, y, r, 2600.0, Phase::Mortar, 0);
+        }
+        for k in 0..p.len() {
+            p.clump[k] = if k % 7 == 0 { (k % 3) as u32 } else { NO_CLUMP };
+        }
+        let skin = 3e-5;
+        let mut brute = Vec::new();
+        for i in 0..p.len() {
+            for j in i + 1..p.len() {
+                if p.clump[i] != NO_CLUMP && p.clump[i] == p.clump[j] {
+                    continue;
+                }
+                let (dx, dy) = (p.x[j] - p.x[i], p.y[j] - p.y[i]);
+                let reach = p.radius[i] + p.radius[j] + skin;
+                if dx * dx + dy * dy < reach * reach {
+                    brute.push((i as u32, j as u32));
+                }
+            }
+        }
+        assert!(brute.len() > 300, "{} pairs", brute.len());
+        assert_eq!(candidate_pairs(&p, skin, &mut CollideScratch::default()), brute);
     }
 }

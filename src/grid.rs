@@ -109,6 +109,7 @@ impl Grid {
     /// order, so the points of [`Bins::run`] over them come in the order of `near`.
     #[inline]
     pub fn near_rows(&self, cx: usize, cy: usize, reach: usize) -> impl Iterator<Item = (usize, usize)> + use<> {
+        debug_assert!(cx < self.nx && cy < self.ny, "cell ({cx}, {cy}) outside the {} x {} grid", self.nx, self.ny);
         let (c0, c1) = (cx.saturating_sub(reach), (cx + reach).min(self.nx - 1));
         let (r0, r1) = (cy.saturating_sub(reach), (cy + reach).min(self.ny - 1));
         let nx = self.nx;
@@ -265,6 +266,18 @@ mod tests {
             assert_eq!(g.near(cx, cy, r).collect::<Vec<_>>(), want, "({cx}, {cy}) reach {r}");
         }
         assert_eq!(g.near(0, 0, 0).collect::<Vec<_>>(), vec![0]);
+        // the rows of `near_rows` are `near`'s cells, a run of consecutive ids per row, on any
+        // grid shape and reach
+        for (nx, ny) in [(1, 1), (1, 5), (5, 1), (5, 4), (7, 7)] {
+            let g = Grid::new(0.0, 0.0, 1.0, nx, ny);
+            for c in 0..nx * ny {
+                let (cx, cy) = g.coords(c);
+                for r in 0..9 {
+                    let runs: Vec<usize> = g.near_rows(cx, cy, r).flat_map(|(a, b)| a..=b).collect();
+                    assert_eq!(runs, g.near(cx, cy, r).collect::<Vec<_>>(), "{nx} x {ny}, ({cx}, {cy}) reach {r}");
+                }
+            }
+        }
         assert_eq!(g.meeting(1.5, 2.5, -1.0, 0.5).collect::<Vec<_>>(), vec![1, 2]);
         assert_eq!(g.meeting(2.5, 1.5, 0.0, 0.0).count(), 0);
     }

@@ -12,6 +12,7 @@ fn ab_runs(args: &[&str]) -> std::process::Output {
 
 /// A shell script at `path` that runs mesofrac with `extra` appended to its arguments: a
 /// stand-in for another build.
+#[cfg(unix)]
 fn wrapper(path: &Path, extra: &str) {
     std::fs::write(path, format!("#!/bin/sh\nexec '{}' \"$@\" {extra}\n", exe().display())).unwrap();
     let mut perm = std::fs::metadata(path).unwrap().permissions();
@@ -19,6 +20,7 @@ fn wrapper(path: &Path, extra: &str) {
     std::fs::set_permissions(path, perm).unwrap();
 }
 
+#[cfg(unix)]
 #[test]
 fn ab_runs_alternates_builds_and_checks_their_hashes() {
     let t = tempfile::tempdir().unwrap();
@@ -46,8 +48,15 @@ fn ab_runs_alternates_builds_and_checks_their_hashes() {
     let o = ab_runs(&[s, "--build", &a, "--build", &b, "--rounds", "1"]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("different state hashes"), "{}", stderr(&o));
-    // one build is not a comparison
+    // one build is not a comparison; a name is a file name, not a path
     let o = ab_runs(&[s, "--build", &a]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("at least two"), "{}", stderr(&o));
+    let o = ab_runs(&[s, "--build", &format!("../x={}", wa.display()), "--build", &b]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    // a build whose run fails is not a hash difference
+    let wc = t.path().join("c.sh");
+    wrapper(&wc, "--no-such-option");
+    let o = ab_runs(&[s, "--build", &format!("c={}", wc.display()), "--build", &b, "--rounds", "1"]);
+    assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
 }

@@ -5,21 +5,23 @@ On a virtual machine whose speed drifts by tens of percent within the hour, one 
 build says little: the builds must alternate, several rounds each, and be compared round by
 round. This runs `BUILD run SCENE --out DIR --threads T --quiet [--steps S]` for every build in
 turn, ROUNDS times, and prints per stage (summary.json `stage_seconds`) the minimum and the
-median over the rounds of each build, the wall time, the fluid / DEM ratio of wet scenes, and the
-final state hash of each build. Builds that end at different hashes are reported (exit 1): a
-change meant to keep the bits did not.
+median over the rounds of each build, the run's wall time, the fluid / DEM ratio of wet scenes,
+and the final state hash of each build. Builds that end at different hashes are reported (exit
+1): a change meant to keep the bits did not. Bad input exits 2, a run that fails exits 3.
 
     tools/ab_runs.py scenes/wet_100.toml --steps 3000 --threads 1 --rounds 3 \\
         --build before=/tmp/mesofrac.before --build after=target/release/mesofrac
 
 Copy the "before" binary aside before rebuilding (`cp target/release/mesofrac /tmp/...`). The
-runs go to OUT/NAME_rROUND (default OUT: a temporary directory, deleted at the end), so nothing
-is left in the work tree. Stage seconds are the pipeline's own timers: they exclude the specimen
-generation, which the wall time includes.
+runs go to OUT/NAME_rROUND; without --out each run's directory is deleted once its summary is
+read, so nothing is left behind. Stage seconds are the pipeline's own timers, and the wall time
+is the run's `wall_seconds` (its steps and final outputs; neither includes the specimen
+generation).
 """
-import argparse, json, os, shutil, statistics, subprocess, sys, tempfile
+import argparse, json, os, re, shutil, statistics, subprocess, sys, tempfile
 
-DEM = ('collide', 'contacts', 'integrate', 'plates')
+# the DEM stages, as benches/fluid.rs counts them (fluid / DEM)
+DEM = ('collide', 'contacts', 'integrate', 'clumps', 'plates', 'monitor')
 
 
 def bad(msg):
@@ -32,6 +34,10 @@ def parse_build(text):
     name, sep, path = text.partition('=')
     if not sep or not name or not path:
         bad(f'--build {text!r}: give NAME=PATH')
+    if not re.fullmatch(r'[A-Za-z0-9_.-]+', name) or name in ('.', '..'):
+        bad(f'--build {text!r}: a name of letters, digits, _ . - (it names the run directories)')
+    # the file checked is the file run: a bare name would be looked up on PATH
+    path = os.path.abspath(path)
     if not (os.path.isfile(path) and os.access(path, os.X_OK)):
         bad(f'--build {text!r}: {path} is not an executable file')
     return name, path
@@ -41,10 +47,14 @@ def run_once(exe, scene, out, threads, steps):
     cmd = [exe, 'run', scene, '--out', out, '--threads', str(threads), '--quiet', '--force']
     if steps:
         cmd += ['--steps', str(steps)]
-    p = subprocess.run(cmd, capture_output=True, text=True)
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True)
+    except OSError as e:
+        print(f'ab_runs: {" ".join(cmd)} could not start: {e}', file=sys.stderr)
+        sys.exit(3)
     if p.returncode != 0:
         print(f'ab_runs: {" ".join(cmd)} failed (exit {p.returncode}):\n{p.stderr}', file=sys.stderr)
-        sys.exit(p.returncode)
+        sys.exit(3)
     with open(os.path.join(out, 'summary.json')) as f:
         return json.load(f)
 
@@ -68,8 +78,12 @@ def table(names, results):
                         vals = None
                         break
                     vals.append(fl / dem)
+                elif st in s:
+                    vals.append(s[st])
                 else:
-                    vals.append(s.get(st, 0.0))
+                    # a stage this build does not have
+                    vals = None
+                    break
             cells.append(vals)
         if all(c is None for c in cells):
             continue
@@ -92,8 +106,8 @@ def main():
     names = [n for n, _ in builds]
     if len(set(names)) != len(names):
         bad('the build names must differ')
-    if a.rounds < 1 or a.threads < 1 or a.steps < 0:
-        bad('--rounds and --threads must be at least 1, --steps at least 0')
+    if a.rounds < 1 or a.threads < 0 or a.steps < 0:
+        bad('--rounds must be at least 1, --threads (0 = all cores) and --steps at least 0')
     if not os.path.isfile(a.scene):
         bad(f'{a.scene}: no such scene file')
     out = a.out or tempfile.mkdtemp(prefix='ab_runs_')
@@ -103,6 +117,8 @@ def main():
             for n, exe in builds:
                 d = os.path.join(out, f'{n}_r{r}')
                 results[n].append(run_once(exe, a.scene, d, a.threads, a.steps))
+                if not a.out:
+                    shutil.rmtree(d, ignore_errors=True)
                 s = results[n][-1]
                 print(f'round {r + 1}/{a.rounds} {n}: wall {s["wall_seconds"]:.2f} s, hash {s["final_state_hash"][:12]}', file=sys.stderr)
     finally:
@@ -123,6 +139,10 @@ def main():
     print()
     for n in names:
         print(f'final hash {n}: {", ".join(sorted(h[:12] for h in hashes[n]))}')
+    unsteady = [n for n in names if len(hashes[n]) > 1]
+    if unsteady:
+        print(f'ab_runs: the rounds of {", ".join(unsteady)} end at different state hashes (a run that does not repeat itself)', file=sys.stderr)
+        return 1
     if len({h for hs in hashes.values() for h in hs}) != 1:
         print('ab_runs: the builds end at different state hashes', file=sys.stderr)
         return 1

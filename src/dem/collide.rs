@@ -58,7 +58,7 @@ pub struct CollideScratch {
     /// The particles binned on the search grid.
     bins: Bins,
     /// What the search reads of each particle, in the bins' order (`Bins::items`): the points
-    /// of a row of neighbour cells are one contiguous slice, not loads scattered over five
+    /// of a row of neighbour cells are one contiguous slice, not loads scattered over four
     /// particle arrays.
     probes: Vec<Probe>,
     next: Interactions,
@@ -67,7 +67,7 @@ pub struct CollideScratch {
 /// A particle as the contact search reads it.
 #[derive(Clone, Copy, Debug, Default)]
 struct Probe {
-    /// Centre and radius [m].
+    /// Centre x, y and radius r [m].
     x: f64,
     y: f64,
     r: f64,
@@ -229,8 +229,8 @@ mod tests {
     }
 
     /// The grid search lists exactly the pairs a comparison of every pair finds: radii that
-    /// differ by 3x, points on cell borders and outside the box, and rigid clumps whose pairs
-    /// are left out.
+    /// differ by 3x, a row of points along the box's edge, and rigid clumps whose pairs are
+    /// left out (the stencil rows on every grid shape: `grid`'s neighbour-order test).
     #[test]
     fn candidate_pairs_are_every_pair_within_reach() {
         use rand::{RngExt, SeedableRng};

@@ -59,32 +59,29 @@ def run_once(exe, scene, out, threads, steps):
         return json.load(f)
 
 
+def value(st, r):
+    """Row `st` of one run's summary `r` (seconds, or the fluid / DEM ratio); None where the
+    run has no such value (a stage its build lacks, or no fluid stage)."""
+    s = r['stage_seconds']
+    if st == 'wall':
+        return r['wall_seconds']
+    if st == 'fluid / DEM':
+        fl = sum(v for k, v in s.items() if k.startswith('fluid'))
+        dem = sum(s.get(k, 0.0) for k in DEM)
+        return fl / dem if fl > 0.0 and dem > 0.0 else None
+    return s.get(st)
+
+
 def table(names, results):
-    """Per build: stage -> list of seconds over the rounds, plus wall and fluid/DEM."""
+    """The rows: (row name, per build the values over its rounds, or None where a round has
+    none), stages in name order, then wall and fluid / DEM; rows no build has are left out."""
     stages = sorted({k for n in names for r in results[n] for k in r['stage_seconds']})
     rows = []
     for st in stages + ['wall', 'fluid / DEM']:
         cells = []
         for n in names:
-            vals = []
-            for r in results[n]:
-                s = r['stage_seconds']
-                if st == 'wall':
-                    vals.append(r['wall_seconds'])
-                elif st == 'fluid / DEM':
-                    fl = sum(v for k, v in s.items() if k.startswith('fluid'))
-                    dem = sum(s.get(k, 0.0) for k in DEM)
-                    if fl == 0.0 or dem == 0.0:
-                        vals = None
-                        break
-                    vals.append(fl / dem)
-                elif st in s:
-                    vals.append(s[st])
-                else:
-                    # a stage this build does not have
-                    vals = None
-                    break
-            cells.append(vals)
+            vals = [value(st, r) for r in results[n]]
+            cells.append(None if any(v is None for v in vals) else vals)
         if all(c is None for c in cells):
             continue
         rows.append((st, cells))

@@ -1,11 +1,15 @@
 //! Equations of state and the per-cell pressure closure.
 //!
 //! Water: rho_w = rho_w0 (1 + (p - p0) / K_w). Air: ideal gas, isothermal, rho_a = p / (R_a T).
-//! Closure: m_w / rho_w(p) + m_a / rho_a(p) = V, solved for p in [p_floor, p_max] (the left
-//! side is strictly decreasing and convex in p, so the root is unique and safeguarded Newton
-//! converges monotonically). Robustness as V -> 0: the caller passes V_eff = max(V, V_floor)
-//! (V_floor a fixed fraction of the cell's mesh volume); the pressure is clamped to p_max
-//! (a cell squeezed to nothing stays finite).
+//! Closure: m_w / rho_w(p) + m_a / rho_a(p) = V, solved for p in [p_floor, p_max]. With the
+//! linear water EOS, m_w / rho_w(p) = A / (p + s), A = m_w K_w / rho_w0, s = K_w - p0, and
+//! the air's volume is B / p, B = m_a R_a T; multiplied out, the closure is the quadratic
+//! p^2 - beta p - gamma = 0 with beta = (A + B) / V - s and gamma = B s / V > 0, whose one
+//! positive root is the pressure (the left side is strictly decreasing in p > 0, so it is
+//! unique). It is taken in closed form, in whichever of the two equal expressions adds
+//! positive terms only (`pressure_with_air`). Robustness as V -> 0: the caller passes V_eff =
+//! max(V, V_floor) (V_floor a fixed fraction of the cell's mesh volume); the pressure is
+//! clamped to p_max (a cell squeezed to nothing stays finite).
 //!
 //! Water may carry tension: a water-only cell follows the linear EOS down to p_floor, the
 //! cavitation pressure (absolute, may be negative; water confined in micro-pores sustains tens
@@ -76,11 +80,10 @@ impl Eos {
         let aw = alpha_w.clamp(0.0, 1.0);
         aw / self.k_w + (1.0 - aw) / p.max(VAPOUR_PRESSURE)
     }
-    /// Pressure (Pa) closing m_w / rho_w(p) + m_a / rho_a(p) = v (v > 0). `guess` starts the
-    /// Newton iteration (any value; clamped into the bracket).
-    /// A cell that was not cavitated: see `pressure_cavitating`.
-    pub fn pressure(&self, m_w: f64, m_a: f64, v: f64, guess: f64) -> f64 {
-        self.pressure_cavitating(m_w, m_a, v, guess, false).0
+    /// Pressure (Pa) closing m_w / rho_w(p) + m_a / rho_a(p) = v (v > 0), of a cell that was
+    /// not cavitated: see `pressure_cavitating`.
+    pub fn pressure(&self, m_w: f64, m_a: f64, v: f64) -> f64 {
+        self.pressure_cavitating(m_w, m_a, v, false).0
     }
 
     /// Pressure (Pa) and cavitation flag of a cell whose flag was `cavitated`. A water-only
@@ -88,7 +91,7 @@ impl Eos {
     /// (VAPOUR_PRESSURE, true); cavitated: VAPOUR_PRESSURE until p_lin >= VAPOUR_PRESSURE
     /// (refilled). Cells with air, or empty, are never flagged.
     #[inline]
-    pub fn pressure_cavitating(&self, m_w: f64, m_a: f64, v: f64, guess: f64, cavitated: bool) -> (f64, bool) {
+    pub fn pressure_cavitating(&self, m_w: f64, m_a: f64, v: f64, cavitated: bool) -> (f64, bool) {
         let hi0 = self.p_max;
         if m_a <= 0.0 {
             if m_w <= 0.0 {
@@ -99,47 +102,32 @@ impl Eos {
             let refill = if cavitated { VAPOUR_PRESSURE } else { self.p_floor };
             return if p < refill { (VAPOUR_PRESSURE, true) } else { (p.min(hi0), false) };
         }
-        (self.pressure_with_air(m_w, m_a, v, guess), false)
+        (self.pressure_with_air(m_w, m_a, v), false)
     }
 
-    /// Closure of a cell holding air (m_a > 0), bracketed in [VAPOUR_PRESSURE, p_max].
-    #[inline(never)]
-    fn pressure_with_air(&self, m_w: f64, m_a: f64, v: f64, guess: f64) -> f64 {
-        let hi0 = self.p_max;
-        let f = |p: f64| self.fluid_volume(m_w, m_a, p) - v;
-        let lo0 = VAPOUR_PRESSURE;
+    /// Closure of a cell holding air (m_a > 0), clamped into [VAPOUR_PRESSURE, p_max]: the
+    /// positive root of p^2 - beta p - gamma = 0 (module header). With D = beta^2 + 4 gamma
+    /// the root is (beta + sqrt D) / 2 = 2 gamma / (sqrt D - beta); the first is taken for
+    /// beta >= 0, the second for beta < 0, so that no difference of near-equal terms is formed
+    /// after beta (beta itself is V's share of what the masses would fill at p = 0 minus s, and
+    /// carries the conditioning of the problem: the closure's answer moves with V - V_w). No
+    /// iteration: one division by V, one square root and at most one more division (the
+    /// safeguarded Newton this replaces took 20-30 divisions per cell).
+    #[inline]
+    fn pressure_with_air(&self, m_w: f64, m_a: f64, v: f64) -> f64 {
+        let (lo0, hi0) = (VAPOUR_PRESSURE, self.p_max);
         if m_w <= 0.0 {
             return (m_a * self.r_a_t / v).clamp(lo0, hi0);
         }
-        if f(lo0) <= 0.0 {
-            return lo0;
-        }
-        if f(hi0) >= 0.0 {
-            return hi0;
-        }
-        let (mut lo, mut hi) = (lo0, hi0);
-        let mut p = if guess > lo && guess < hi { guess } else { (m_a * self.r_a_t / v).clamp(lo, hi) };
-        for _ in 0..200 {
-            let fp = f(p);
-            if fp > 0.0 {
-                lo = p;
-            } else if fp < 0.0 {
-                hi = p;
-            } else {
-                return p;
-            }
-            let rw = self.rho_w(p);
-            let df = -m_w * self.rho_w0 / (self.k_w * rw * rw) - m_a * self.r_a_t / (p * p);
-            let mut q = p - fp / df;
-            if !(q > lo && q < hi) {
-                q = 0.5 * (lo + hi);
-            }
-            if (q - p).abs() <= 1e-15 * p || hi - lo <= 4e-16 * hi {
-                return q;
-            }
-            p = q;
-        }
-        p
+        let s = self.k_w - self.p0;
+        let a = m_w * (self.k_w / self.rho_w0);
+        let b = m_a * self.r_a_t;
+        let inv_v = 1.0 / v;
+        let beta = (a + b) * inv_v - s;
+        let gamma = b * s * inv_v;
+        let root = (beta * beta + 4.0 * gamma).sqrt();
+        let p = if beta >= 0.0 { 0.5 * (beta + root) } else { 2.0 * gamma / (root - beta) };
+        p.clamp(lo0, hi0)
     }
 }
 
@@ -153,7 +141,7 @@ mod tests {
         let v = 1e-12;
         let m = e.rho_w(e.p0) * v;
         for &s in &[1e-6, 1e-5, 1e-4] {
-            let p = e.pressure(m, 0.0, v * (1.0 - s), e.p0);
+            let p = e.pressure(m, 0.0, v * (1.0 - s));
             // exact: p - p0 = K_w (1/(1-s) - 1) = K_w s (1 + s + ...)
             let dp = p - e.p0;
             assert!((dp - e.k_w * s).abs() < 1.01 * e.k_w * s * s + 1e-6 * e.k_w * s, "dp {dp} vs {}", e.k_w * s);
@@ -166,7 +154,7 @@ mod tests {
         let v = 2e-12;
         let m = e.rho_a(e.p0) * v;
         for &f in &[0.5, 0.9, 1.3, 2.0] {
-            let p = e.pressure(0.0, m, v * f, e.p0);
+            let p = e.pressure(0.0, m, v * f);
             assert!((p * v * f - e.p0 * v).abs() < 1e-12 * e.p0 * v);
         }
     }
@@ -178,9 +166,9 @@ mod tests {
         for &aw in &[0.01, 0.3, 0.7, 0.99, 0.999999] {
             let mw = aw * v * e.rho_w(e.p0);
             let ma = (1.0 - aw) * v * e.rho_a(e.p0);
-            assert!((e.pressure(mw, ma, v, 3e5) - e.p0).abs() < 1e-9 * e.p0);
+            assert!((e.pressure(mw, ma, v) - e.p0).abs() < 1e-9 * e.p0);
             for &f in &[0.5, 0.999, 1.001, 1.7] {
-                let p = e.pressure(mw, ma, v * f, e.p0);
+                let p = e.pressure(mw, ma, v * f);
                 let res = e.fluid_volume(mw, ma, p) - v * f;
                 if p > e.p_floor.max(VAPOUR_PRESSURE) && p < e.p_max {
                     assert!(res.abs() < 1e-12 * v, "aw {aw} f {f} residual {res}");
@@ -188,11 +176,55 @@ mod tests {
             }
         }
         // squeezed to almost nothing: finite and clamped
-        let p = e.pressure(0.5 * v * e.rho_w0, 0.5 * v * e.rho_a(e.p0), 1e-9 * v, e.p0);
+        let p = e.pressure(0.5 * v * e.rho_w0, 0.5 * v * e.rho_a(e.p0), 1e-9 * v);
         assert!(p.is_finite() && p == e.p_max);
         // not enough fluid to fill the cell: it cavitates, the void is vapour
-        assert_eq!(e.pressure_cavitating(0.1 * v * e.rho_w0, 0.0, v, e.p0, false), (VAPOUR_PRESSURE, true));
-        assert_eq!(e.pressure(0.0, 0.0, v, e.p0), VAPOUR_PRESSURE);
+        assert_eq!(e.pressure_cavitating(0.1 * v * e.rho_w0, 0.0, v, false), (VAPOUR_PRESSURE, true));
+        assert_eq!(e.pressure(0.0, 0.0, v), VAPOUR_PRESSURE);
+    }
+
+    /// The closed-form closure against bisection of the volume balance itself (200 halvings of
+    /// [VAPOUR_PRESSURE, p_max]), over water fractions 1e-9 to 1 - 1e-9 at p0, cells squeezed
+    /// or expanded 0.3 to 3 times, and cell volumes 1e-15 to 1e-9 m^3. The two agree to 1e-12
+    /// of p plus what the balance's own rounding allows (a few ulps of V over |dV/dp|: a
+    /// nearly saturated cell's pressure moves by K_w per unit of V - V_w).
+    #[test]
+    fn closure_is_the_root_of_the_volume_balance() {
+        let e = Eos::default();
+        let bisect = |mw: f64, ma: f64, v: f64| {
+            let (mut lo, mut hi) = (VAPOUR_PRESSURE, e.p_max);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if e.fluid_volume(mw, ma, mid) > v { lo = mid } else { hi = mid }
+            }
+            0.5 * (lo + hi)
+        };
+        let mut worst: f64 = 0.0;
+        let mut inside = 0;
+        for v0 in [1e-15, 1e-12, 1e-9] {
+            for aw in [1e-9, 1e-3, 0.1, 0.5, 0.9, 0.999, 1.0 - 1e-6, 1.0 - 1e-9] {
+                let (mw, ma) = (aw * v0 * e.rho_w(e.p0), (1.0 - aw) * v0 * e.rho_a(e.p0));
+                for f in [0.3, 0.7, 0.99, 0.9999, 1.0, 1.0001, 1.01, 1.5, 3.0] {
+                    let v = v0 * f;
+                    let (p, r) = (e.pressure(mw, ma, v), bisect(mw, ma, v));
+                    let rw = e.rho_w(r);
+                    let slope = mw * e.rho_w0 / (e.k_w * rw * rw) + ma * e.r_a_t / (r * r);
+                    let tol = 1e-12 * r + 8.0 * f64::EPSILON * v / slope;
+                    assert!((p - r).abs() <= tol, "aw {aw} f {f} v {v:e}: closed form {p} against bisection {r} (tol {tol:e})");
+                    if r > VAPOUR_PRESSURE && r < e.p_max {
+                        inside += 1;
+                        worst = worst.max((p - r).abs() / r);
+                    }
+                }
+            }
+        }
+        // most cases are real roots, not the clamps, and those agree closely
+        assert!(inside >= 150, "only {inside} roots inside the bracket");
+        assert!(worst < 1e-10, "largest relative difference {worst:e}");
+        // expanded far: the air holds the vapour pressure at least; squeezed far: p_max
+        let v = 1e-12;
+        assert_eq!(e.pressure(1e-6 * v * e.rho_w0, 1e-9 * v * e.rho_a(e.p0), v), VAPOUR_PRESSURE);
+        assert_eq!(e.pressure(0.99 * v * e.rho_w0, 0.01 * v * e.rho_a(e.p0), 1e-6 * v), e.p_max);
     }
 
     #[test]
@@ -201,20 +233,20 @@ mod tests {
         let v = 1e-12;
         let m = e.rho_w(e.p0) * v;
         // a 0.1 % expansion: p - p0 = K_w (1/1.001 - 1) = -2.198 MPa, in tension below zero
-        let p = e.pressure(m, 0.0, v * 1.001, e.p0);
+        let p = e.pressure(m, 0.0, v * 1.001);
         assert!((p - (e.p0 + e.k_w * (1.0 / 1.001 - 1.0))).abs() < 1e-6 * e.k_w * 1e-3, "p {p}");
         assert!(p < 0.0);
         // 2 % expansion would need -44 MPa: the water breaks and the cell holds vapour
-        assert_eq!(e.pressure_cavitating(m, 0.0, v * 1.02, e.p0, false), (VAPOUR_PRESSURE, true));
+        assert_eq!(e.pressure_cavitating(m, 0.0, v * 1.02, false), (VAPOUR_PRESSURE, true));
         // compressed back to a 1 % expansion (-22 MPa if it were intact): still cavitated
-        assert_eq!(e.pressure_cavitating(m, 0.0, v * 1.01, e.p0, true), (VAPOUR_PRESSURE, true));
+        assert_eq!(e.pressure_cavitating(m, 0.0, v * 1.01, true), (VAPOUR_PRESSURE, true));
         // refilled (water at p >= vapour pressure again): the linear EOS again, flag cleared
-        let (p, c) = e.pressure_cavitating(m, 0.0, v * 0.999, e.p0, true);
+        let (p, c) = e.pressure_cavitating(m, 0.0, v * 0.999, true);
         assert!(!c && (p - (e.p0 + e.k_w * (1.0 / 0.999 - 1.0))).abs() < 1e-3, "p {p}");
         // the compressibility of a cavitated cell stays positive
         assert!(e.compressibility(0.98, e.p_floor) > 0.0);
         // any air keeps the pressure positive: the gas takes up the expansion
-        let p = e.pressure(m, 1e-9 * e.rho_a(e.p0) * v, v * 1.02, e.p0);
+        let p = e.pressure(m, 1e-9 * e.rho_a(e.p0) * v, v * 1.02);
         assert!(p > 0.0 && p < e.p0, "p {p}");
     }
 }

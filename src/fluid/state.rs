@@ -227,7 +227,8 @@ impl FluidState {
         self.dp_warm = vec![0.0; nc];
         self.broken_ref = broken_now;
         self.remeshes += 1;
-        // p0 as the Newton guess; the cavitation flags carried over
+        // every cell's pressure comes from the closure below (a reservoir's is p0); the
+        // cavitation flags carried over
         self.pressure = vec![e.p0; nc];
         self.cavitated = cav;
         self.close(fp);
@@ -389,7 +390,7 @@ mod tests {
             let e = fp.eos;
             // raise cell 0 by 1e5 Pa
             st.water_mass[0] *= 1.0 + 1e5 / e.k_w;
-            st.pressure[0] = e.pressure(st.water_mass[0], 0.0, st.volume[0], 1e5);
+            st.pressure[0] = e.pressure(st.water_mass[0], 0.0, st.volume[0]);
             let (va, vb) = (st.volume[0], st.volume[1]);
             let g = st.network.channel_conductance[0] / fp.mu_w;
             let k = g * e.k_w * (1.0 / va + 1.0 / vb);

@@ -197,7 +197,7 @@ impl FluidState {
                     p[q] = e.p0;
                     cav[q] = 0;
                 } else {
-                    let (pq, kq) = e.pressure_cavitating(mw[q], ma[q], veff, p[q], cav[q] != 0);
+                    let (pq, kq) = e.pressure_cavitating(mw[q], ma[q], veff, cav[q] != 0);
                     p[q] = pq;
                     cav[q] = kq as u32;
                 }

@@ -67,8 +67,9 @@
 //!
 //! # Determinism
 //! Channels in channel order, forces added serially; sin, cos and atan2 from `geom` (basic
-//! IEEE arithmetic); the filling angle by bisection between beta_0 and the limit with a fixed
-//! number of halvings (no tolerance-dependent exit); no mul_add.
+//! IEEE arithmetic); the filling angle by a bracketing root search between beta_0 and the limit
+//! (regula falsi with the Illinois rule and bisection steps, `bracket_root`) to a width fixed by
+//! the bracket alone; no mul_add.
 
 use super::forces::{SlitForce, add_slit_forces, largest_slit_force_over_bond};
 use super::geom::{PI, atan2};
@@ -93,7 +94,8 @@ impl Default for Capillary {
     }
 }
 
-/// Bisection halvings of the filling angle: 2^-40 of its bracket (1e-12 rad).
+/// The filling angle is found to 2^-HALVINGS of its bracket (1e-12 rad), the width 40 halvings
+/// give (`bracket_root` gets there in fewer steps).
 const HALVINGS: u32 = 40;
 
 /// One meniscus (one side of the line of centres) between cylinders of radii a and b.
@@ -150,20 +152,92 @@ pub fn meniscus_of_area(a: f64, b: f64, h: f64, area: f64, beta_max: f64) -> Opt
     if area >= top.area {
         return Some(top);
     }
-    // touching particles (beta_0 = 0) hold a bridge of any size
-    if beta0 > 0.0 && meniscus(a, b, h, beta0).is_none_or(|m| m.area > area) {
-        return None;
+    // A(beta) rises with beta: A(lo) <= area < A(hi). The search runs on f = sqrt(A) -
+    // sqrt(area), nearer a straight line than A near the zero-neck end, where A grows as a
+    // power of beta - beta_0 (10 evaluations per search instead of 14 over the test's grid).
+    let sa = area.sqrt();
+    let flo = if beta0 > 0.0 {
+        match meniscus(a, b, h, beta0) {
+            Some(m) if m.area <= area => m.area.sqrt() - sa,
+            // less water than the bridge of zero neck holds: broken
+            _ => return None,
+        }
+    } else {
+        // touching particles (beta_0 = 0, A(0) = 0) hold a bridge of any size
+        -sa
+    };
+    let lo = bracket_root(beta0, beta_max, flo, top.area.sqrt() - sa, (beta_max - beta0) * 0.5f64.powi(HALVINGS as i32), |beta| {
+        meniscus(a, b, h, beta).map(|m| m.area.sqrt() - sa)
+    });
+    meniscus(a, b, h, lo)
+}
+
+/// The lower end of a bracket [lo, hi] of the root of an increasing f, f(lo) = `flo` <= 0 <
+/// f(hi) = `fhi`, narrowed to at most `tol` (or an exact root, returned at once): the lower end of
+/// the bracket, f <= 0 there, as the bisection it replaces returned. Regula falsi with the
+/// Illinois rule (an end kept twice in a row has its f halved), and a bisection whenever three
+/// steps did not halve the bracket. `f` gives None where it has no value: at a secant point the
+/// next step then bisects; at a bisection point the value counts as above the root (as in the
+/// bisection). Typically 6-10 evaluations of f where the bisection took 40; a fixed sequence of
+/// operations on the inputs, so the same result on any machine and thread count.
+fn bracket_root(mut lo: f64, mut hi: f64, mut flo: f64, mut fhi: f64, tol: f64, f: impl Fn(f64) -> Option<f64>) -> f64 {
+    // which end the last step kept: 1 the lower, 2 the upper
+    let mut kept = 0u8;
+    let (mut checkpoint, mut since) = (hi - lo, 0u32);
+    // a probe just across the root after a secant step that moved an end little
+    let mut probe: Option<f64> = None;
+    if flo == 0.0 {
+        return lo;
     }
-    // A(beta) rises with beta: A(lo) <= area < A(hi)
-    let (mut lo, mut hi) = (beta0, beta_max);
-    for _ in 0..HALVINGS {
-        let mid = 0.5 * (lo + hi);
-        match meniscus(a, b, h, mid) {
-            Some(m) if m.area <= area => lo = mid,
-            _ => hi = mid,
+    while hi - lo > tol {
+        since += 1;
+        let width = hi - lo;
+        let secant = lo - flo * width / (fhi - flo);
+        let (x, by_secant) = match probe.take() {
+            Some(x) => (x, false),
+            None if since >= 3 || !(secant >= lo && secant <= hi) => (0.5 * (lo + hi), false),
+            None => (secant, true),
+        };
+        // at least a quarter of the tolerance inside: every step narrows the bracket
+        let x = x.max(lo + 0.25 * tol).min(hi - 0.25 * tol);
+        match f(x) {
+            Some(fx) if fx <= 0.0 => {
+                if fx == 0.0 {
+                    return x;
+                }
+                let moved = x - lo;
+                (lo, flo) = (x, fx);
+                if kept == 2 {
+                    fhi *= 0.5;
+                }
+                kept = 2;
+                if by_secant && moved < 0.01 * (hi - lo) {
+                    probe = Some(lo + 2.0 * moved);
+                }
+            }
+            // no value at a secant point (which can fall far below the midpoint): the side is
+            // not known, so the next step bisects instead
+            None if by_secant => since = 3,
+            fx => {
+                let moved = hi - x;
+                hi = x;
+                if let Some(fx) = fx {
+                    fhi = fx;
+                }
+                if kept == 1 {
+                    flo *= 0.5;
+                }
+                kept = 1;
+                if by_secant && moved < 0.01 * (hi - lo) {
+                    probe = Some(hi - 2.0 * moved);
+                }
+            }
+        }
+        if hi - lo <= 0.5 * checkpoint {
+            (checkpoint, since) = (hi - lo, 0);
         }
     }
-    meniscus(a, b, h, lo)
+    lo
 }
 
 /// Filling angle beta_0 [rad] on cylinder a at which the arc touches the line of centres (zero
@@ -426,6 +500,65 @@ mod tests {
             let (f1, f2) = (bridge_force(0.072, 1e-3, a, b, h, area, bmax), bridge_force(0.072, 1e-3, b, a, h, area, bmax));
             assert!(f1 > 0.0 && f1 == f2, "{f1} {f2}");
         }
+    }
+
+    /// The bracketing search gives the filling angle of 40 halvings (the search it replaced)
+    /// to within their final width, 2^-40 of the bracket, and a bridge exactly where they give
+    /// one: gaps from touching to past rupture, radii 1:1 to 1:4, areas from a trace to more
+    /// than the ring holds.
+    #[test]
+    fn bracket_search_finds_the_filling_angle_of_the_bisection() {
+        let halved = |a: f64, b: f64, h: f64, area: f64, bmax: f64| -> Option<Meniscus> {
+            let beta0 = zero_neck_angle(a, b, h);
+            let top = meniscus(a, b, h, bmax)?;
+            if !(area > 0.0) || !(beta0 < bmax) {
+                return None;
+            }
+            if area >= top.area {
+                return Some(top);
+            }
+            if beta0 > 0.0 && meniscus(a, b, h, beta0).is_none_or(|m| m.area > area) {
+                return None;
+            }
+            let (mut lo, mut hi) = (beta0, bmax);
+            for _ in 0..40 {
+                let mid = 0.5 * (lo + hi);
+                match meniscus(a, b, h, mid) {
+                    Some(m) if m.area <= area => lo = mid,
+                    _ => hi = mid,
+                }
+            }
+            meniscus(a, b, h, lo)
+        };
+        let bmax = PI / 6.0;
+        let (mut bridges, mut none) = (0, 0);
+        for (a, b) in [(125e-6, 125e-6), (125e-6, 250e-6), (100e-6, 400e-6)] {
+            for h in [0.0, 1e-7, 1.3e-6, 5e-6, 20e-6, 60e-6] {
+                let top = meniscus(a, b, h, bmax).unwrap();
+                for k in 1..=80 {
+                    let area = 1.2 * top.area * (k as f64 / 80.0).powi(4);
+                    let (new, old) = (meniscus_of_area(a, b, h, area, bmax), halved(a, b, h, area, bmax));
+                    match (new, old) {
+                        (Some(n), Some(o)) => {
+                            let tol = (bmax - zero_neck_angle(a, b, h)) * 0.5f64.powi(40);
+                            assert!(
+                                (n.filling_angle - o.filling_angle).abs() <= tol,
+                                "a {a} b {b} h {h} area {area:e}: {} against {}",
+                                n.filling_angle,
+                                o.filling_angle
+                            );
+                            // the lower end of the bracket: sqrt(A) <= sqrt(area), so A <= area
+                            // to the rounding of the square roots
+                            assert!(n.area <= area * (1.0 + 1e-15) || area >= top.area, "the lower end of the bracket");
+                            bridges += 1;
+                        }
+                        (None, None) => none += 1,
+                        _ => panic!("a {a} b {b} h {h} area {area:e}: {new:?} against {old:?}"),
+                    }
+                }
+            }
+        }
+        assert!(bridges > 900 && none > 100, "{bridges} bridges, {none} without");
     }
 
     /// The rupture gap of a bridge of water cross-section A: the force is > 0 below it and 0

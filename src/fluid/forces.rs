@@ -111,16 +111,20 @@ pub fn cell_rates(net: &Network, first: usize, m: usize, vx: &[f64], vy: &[f64],
 /// Force of one slit on its pair: (i, j, f), f on particle i [N] (x, y); j gets -f.
 pub type SlitForce = (usize, usize, [f64; 2]);
 
-/// Adds equal and opposite slit forces into fx, fy [N], slit by slit in channel order (serial:
-/// the same sums on any thread count). `force(k)` is channel k's force, None where it has none.
-pub fn add_slit_forces(n_channels: usize, force: impl Fn(usize) -> Option<SlitForce>, fx: &mut [f64], fy: &mut [f64]) {
-    for k in 0..n_channels {
-        if let Some((i, j, f)) = force(k) {
-            fx[i] += f[0];
-            fy[i] += f[1];
-            fx[j] -= f[0];
-            fy[j] -= f[1];
-        }
+/// Adds equal and opposite slit forces into fx, fy [N], slit by slit in channel order.
+/// `force(k)` is channel k's force, None where it has none; each is computed alone, over
+/// fixed chunks of channels in parallel (a meniscus' filling angle is a root search), and the
+/// sums are made serially in channel order: the same bits on any thread count.
+pub fn add_slit_forces(n_channels: usize, force: impl Fn(usize) -> Option<SlitForce> + Sync, fx: &mut [f64], fy: &mut [f64]) {
+    let per_chunk: Vec<Vec<SlitForce>> = chunks::map(super::parallel(n_channels), chunks::FLUID, 0..n_channels, |q, ks| {
+        let _span = crate::spans::chunk("fluid_slit_forces", q);
+        ks.filter_map(&force).collect()
+    });
+    for &(i, j, f) in per_chunk.iter().flatten() {
+        fx[i] += f[0];
+        fy[i] += f[1];
+        fx[j] -= f[0];
+        fy[j] -= f[1];
     }
 }
 

@@ -66,7 +66,8 @@
 //! F_i = F n, F_j = -F n (equal and opposite, no net force; conservative, no velocity).
 //!
 //! # Determinism
-//! Channels in channel order, forces added serially; sin, cos and atan2 from `geom` (basic
+//! Each channel's force alone (over fixed chunks, in parallel), the forces added serially in
+//! channel order; sin, cos and atan2 from `geom` (basic
 //! IEEE arithmetic); the filling angle by a bracketing root search between beta_0 and the limit
 //! (regula falsi with the Illinois rule and bisection steps, `bracket_root`) to a width fixed by
 //! the bracket alone; no mul_add.
@@ -94,9 +95,9 @@ impl Default for Capillary {
     }
 }
 
-/// The filling angle is found to 2^-HALVINGS of its bracket (1e-12 rad), the width 40 halvings
-/// give (`bracket_root` gets there in fewer steps).
-const HALVINGS: u32 = 40;
+/// The filling angle's search stops when its bracket is this fraction of the first one,
+/// 2^-40 (1e-12 rad of the 30 degree bracket; the width 40 bisection halvings gave).
+const ANGLE_WIDTH: f64 = 1.0 / (1u64 << 40) as f64;
 
 /// One meniscus (one side of the line of centres) between cylinders of radii a and b.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -154,7 +155,8 @@ pub fn meniscus_of_area(a: f64, b: f64, h: f64, area: f64, beta_max: f64) -> Opt
     }
     // A(beta) rises with beta: A(lo) <= area < A(hi). The search runs on f = sqrt(A) -
     // sqrt(area), nearer a straight line than A near the zero-neck end, where A grows as a
-    // power of beta - beta_0 (10 evaluations per search instead of 14 over the test's grid).
+    // power of beta - beta_0 (over the test's grid about 10 evaluations per search, against 40
+    // for the bisection; on A - area itself the secant steps gain less).
     let sa = area.sqrt();
     let flo = if beta0 > 0.0 {
         match meniscus(a, b, h, beta0) {
@@ -166,19 +168,20 @@ pub fn meniscus_of_area(a: f64, b: f64, h: f64, area: f64, beta_max: f64) -> Opt
         // touching particles (beta_0 = 0, A(0) = 0) hold a bridge of any size
         -sa
     };
-    let lo = bracket_root(beta0, beta_max, flo, top.area.sqrt() - sa, (beta_max - beta0) * 0.5f64.powi(HALVINGS as i32), |beta| {
-        meniscus(a, b, h, beta).map(|m| m.area.sqrt() - sa)
-    });
+    let lo =
+        bracket_root(beta0, beta_max, flo, top.area.sqrt() - sa, (beta_max - beta0) * ANGLE_WIDTH, |beta| meniscus(a, b, h, beta).map(|m| m.area.sqrt() - sa));
     meniscus(a, b, h, lo)
 }
 
 /// The lower end of a bracket [lo, hi] of the root of an increasing f, f(lo) = `flo` <= 0 <
-/// f(hi) = `fhi`, narrowed to at most `tol` (or an exact root, returned at once): the lower end of
-/// the bracket, f <= 0 there, as the bisection it replaces returned. Regula falsi with the
-/// Illinois rule (an end kept twice in a row has its f halved), and a bisection whenever three
-/// steps did not halve the bracket. `f` gives None where it has no value: at a secant point the
-/// next step then bisects; at a bisection point the value counts as above the root (as in the
-/// bisection). Typically 6-10 evaluations of f where the bisection took 40; a fixed sequence of
+/// f(hi) = `fhi`, narrowed to at most `tol`, or to adjacent floating-point numbers when `tol` is
+/// below their spacing (or an exact root, returned at once): the lower end of the bracket, f <=
+/// 0 there, as the bisection it replaces returned. Regula falsi with the Illinois rule (an end
+/// kept twice in a row has its f halved), a bisection whenever three steps did not halve the
+/// bracket, and after a secant step that moved an end little a probe just across the root.
+/// `f` gives None (or NaN) where it has no value: at a secant point the next step then
+/// bisects; at a bisection or probe point the value counts as above the root (as in the
+/// bisection). About 10 evaluations of f where the bisection took 40; a fixed sequence of
 /// operations on the inputs, so the same result on any machine and thread count.
 fn bracket_root(mut lo: f64, mut hi: f64, mut flo: f64, mut fhi: f64, tol: f64, f: impl Fn(f64) -> Option<f64>) -> f64 {
     // which end the last step kept: 1 the lower, 2 the upper
@@ -189,6 +192,9 @@ fn bracket_root(mut lo: f64, mut hi: f64, mut flo: f64, mut fhi: f64, tol: f64, 
     if flo == 0.0 {
         return lo;
     }
+    // no narrower than a few spacings of the numbers at the bracket (a bracket near its
+    // limit angle can be narrower than the fraction of itself asked for)
+    let tol = tol.max(4.0 * f64::EPSILON * lo.abs().max(hi.abs()));
     while hi - lo > tol {
         since += 1;
         let width = hi - lo;
@@ -198,9 +204,13 @@ fn bracket_root(mut lo: f64, mut hi: f64, mut flo: f64, mut fhi: f64, tol: f64, 
             None if since >= 3 || !(secant >= lo && secant <= hi) => (0.5 * (lo + hi), false),
             None => (secant, true),
         };
-        // at least a quarter of the tolerance inside: every step narrows the bracket
+        // at least a quarter of the tolerance inside: every step narrows the bracket, down to
+        // where no number lies strictly inside it
         let x = x.max(lo + 0.25 * tol).min(hi - 0.25 * tol);
-        match f(x) {
+        if !(x > lo && x < hi) {
+            break;
+        }
+        match f(x).filter(|fx| !fx.is_nan()) {
             Some(fx) if fx <= 0.0 => {
                 if fx == 0.0 {
                     return x;
@@ -319,8 +329,9 @@ pub fn channel_force(net: &Network, k: usize, cells: &Cells, corners: &[u32], x:
     Some((i, j, [f * dx / d, f * dy / d]))
 }
 
-/// Adds the capillary forces of all S2S channels into fx, fy (N), channel by channel in
-/// channel order (serial: the same sums on any thread count). `corners` from `corner_counts`.
+/// Adds the capillary forces of all S2S channels into fx, fy (N): each computed alone (in
+/// parallel), summed channel by channel in channel order (`add_slit_forces`: the same sums on
+/// any thread count). `corners` from `corner_counts`.
 #[allow(clippy::too_many_arguments)]
 pub fn add_forces(net: &Network, cells: &Cells, corners: &[u32], x: &[f64], y: &[f64], r: &[f64], cap: &Capillary, fx: &mut [f64], fy: &mut [f64]) {
     add_slit_forces(net.n_channels(), |k| channel_force(net, k, cells, corners, x, y, r, cap), fx, fy);
@@ -559,6 +570,35 @@ mod tests {
             }
         }
         assert!(bridges > 900 && none > 100, "{bridges} bridges, {none} without");
+    }
+
+    /// The search ends on brackets narrower than the fraction of themselves asked for (a gap
+    /// where beta_0 is within 1e-8 of the limit angle), and a value of NaN at a secant point
+    /// does not move the wrong end.
+    #[test]
+    fn bracket_search_ends_on_narrow_brackets_and_skips_nan() {
+        let (a, bmax) = (125e-6, PI / 6.0);
+        // the gap at which the zero-neck angle reaches the limit
+        let (mut lo, mut hi) = (0.0, 1e-3);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if zero_neck_angle(a, a, mid) < bmax { lo = mid } else { hi = mid }
+        }
+        for eps in [1e-3, 1e-4, 1e-5, 1e-6, 1e-8] {
+            let h = lo * (1.0 - eps);
+            let beta0 = zero_neck_angle(a, a, h);
+            let (m0, top) = (meniscus(a, a, h, beta0).unwrap(), meniscus(a, a, h, bmax).unwrap());
+            let area = 0.5 * (m0.area + top.area);
+            let m = meniscus_of_area(a, a, h, area, bmax).unwrap_or_else(|| panic!("eps {eps}: no bridge"));
+            assert!(m.filling_angle >= beta0 && m.filling_angle <= bmax, "eps {eps}: {m:?}");
+        }
+        // straight to the search: a bracket of 1e-4 at 0.5 with a square-root-shaped f
+        let r = bracket_root(0.5, 0.5 + 1e-4, -1e-2, 1e-2, 1e-4 * ANGLE_WIDTH, |x| Some((x - 0.5).sqrt() - 0.005f64.sqrt() * 1e-1));
+        assert!(r > 0.5 && r < 0.5 + 1e-4);
+        // NaN on (0.3, 0.4): the root 0.7 of x^3 - 0.343 is found all the same
+        let f = |x: f64| Some(if x > 0.3 && x < 0.4 { f64::NAN } else { x * x * x - 0.343 });
+        let r = bracket_root(0.0, 1.0, -0.343, 0.657, ANGLE_WIDTH, f);
+        assert!((r - 0.7).abs() < 1e-9, "{r}");
     }
 
     /// The rupture gap of a bridge of water cross-section A: the force is > 0 below it and 0

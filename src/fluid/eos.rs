@@ -1,7 +1,8 @@
 //! Equations of state and the per-cell pressure closure.
 //!
 //! Water: rho_w = rho_w0 (1 + (p - p0) / K_w). Air: ideal gas, isothermal, rho_a = p / (R_a T).
-//! Closure: m_w / rho_w(p) + m_a / rho_a(p) = V, solved for p in [p_floor, p_max]. With the
+//! Closure: m_w / rho_w(p) + m_a / rho_a(p) = V, solved for p (a cell with air: clamped into
+//! [VAPOUR_PRESSURE, p_max]; a water-only cell: see the cavitation below). With the
 //! linear water EOS, m_w / rho_w(p) = A / (p + s), A = m_w K_w / rho_w0, s = K_w - p0, and
 //! the air's volume is B / p, B = m_a R_a T; multiplied out, the closure is the quadratic
 //! p^2 - beta p - gamma = 0 with beta = (A + B) / V - s and gamma = B s / V > 0, whose one
@@ -109,10 +110,11 @@ impl Eos {
     /// positive root of p^2 - beta p - gamma = 0 (module header). With D = beta^2 + 4 gamma
     /// the root is (beta + sqrt D) / 2 = 2 gamma / (sqrt D - beta); the first is taken for
     /// beta >= 0, the second for beta < 0, so that no difference of near-equal terms is formed
-    /// after beta (beta itself is V's share of what the masses would fill at p = 0 minus s, and
-    /// carries the conditioning of the problem: the closure's answer moves with V - V_w). No
-    /// iteration: one division by V, one square root and at most one more division (the
-    /// safeguarded Newton this replaces took 20-30 divisions per cell).
+    /// after beta. beta = (A + B) / V - s itself cancels when A / V is near s (a nearly
+    /// saturated cell), which is the conditioning of the problem: the closure's answer moves by
+    /// K_w per unit of V - V_w. No iteration: a division by V, one of the constants K_w /
+    /// rho_w0, one square root and at most one more division (the safeguarded Newton this
+    /// replaces took 20-30 divisions per cell).
     #[inline]
     fn pressure_with_air(&self, m_w: f64, m_a: f64, v: f64) -> f64 {
         let (lo0, hi0) = (VAPOUR_PRESSURE, self.p_max);

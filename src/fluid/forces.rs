@@ -148,6 +148,40 @@ mod tests {
     use super::super::testutil::*;
     use super::*;
 
+    /// Slit forces summed from the parallel chunks are the serial sums in channel order, on
+    /// one thread or three, over more channels than the parallel threshold (some without a
+    /// force, particles shared by many slits).
+    #[test]
+    fn slit_forces_sum_in_channel_order_on_any_thread_count() {
+        let (n, np) = (3 * super::super::PAR_MIN + 17, 101);
+        let force = |k: usize| -> Option<SlitForce> {
+            (k % 7 != 3).then(|| (k % np, (k * 31 + 5) % np, [((k * 7919) % 1013) as f64 * 1e-3 - 0.5, 1.0 / (k + 1) as f64]))
+        };
+        let serial = || {
+            let (mut fx, mut fy) = (vec![0.0; np], vec![0.0; np]);
+            for k in 0..n {
+                if let Some((i, j, f)) = force(k) {
+                    fx[i] += f[0];
+                    fy[i] += f[1];
+                    fx[j] -= f[0];
+                    fy[j] -= f[1];
+                }
+            }
+            (fx, fy)
+        };
+        let want = serial();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for th in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(th).build().unwrap();
+            let (fx, fy) = pool.install(|| {
+                let (mut fx, mut fy) = (vec![0.0; np], vec![0.0; np]);
+                add_slit_forces(n, force, &mut fx, &mut fy);
+                (fx, fy)
+            });
+            assert!(bits(&fx) == bits(&want.0) && bits(&fy) == bits(&want.1), "{th} threads");
+        }
+    }
+
     /// A central particle, a ring of 8 bonded particles around it (not touching it) and an
     /// outer ring of 16 bonded particles closing the specimen.
     fn rings() -> TestPacking {

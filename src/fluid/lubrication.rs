@@ -70,8 +70,9 @@ pub fn channel_force(net: &Network, k: usize, wet: &[f64], p: &Kinematics, mu: f
     Some((i, j, [c * vn * nx, c * vn * ny]))
 }
 
-/// Adds the squeeze-film forces of all S2S channels into fx, fy (N), channel by channel in
-/// channel order (serial: the same sums on any thread count).
+/// Adds the squeeze-film forces of all S2S channels into fx, fy (N): each computed alone (in
+/// parallel), summed channel by channel in channel order (`add_slit_forces`: the same sums on
+/// any thread count).
 pub fn add_forces(net: &Network, wet: &[f64], p: &Kinematics, mu: f64, fx: &mut [f64], fy: &mut [f64]) {
     add_slit_forces(net.n_channels(), |k| channel_force(net, k, wet, p, mu), fx, fy);
 }

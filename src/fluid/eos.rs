@@ -114,8 +114,10 @@ impl Eos {
     /// saturated cell), which is the conditioning of the problem: the closure's answer moves by
     /// K_w per unit of V - V_w. No iteration: a division by V, one of the constants K_w /
     /// rho_w0, one square root and at most one more division (the safeguarded Newton this
-    /// replaces took 20-30 divisions per cell).
-    #[inline]
+    /// replaces took 20-30 divisions per cell). Kept out of line: inlined, it made
+    /// `pressure_cavitating` too large to inline into the local pass, whose water-only cells
+    /// (every cell of a saturated run) then paid a call each.
+    #[inline(never)]
     fn pressure_with_air(&self, m_w: f64, m_a: f64, v: f64) -> f64 {
         let (lo0, hi0) = (VAPOUR_PRESSURE, self.p_max);
         if m_w <= 0.0 {

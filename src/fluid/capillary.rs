@@ -551,7 +551,7 @@ mod tests {
                     let (new, old) = (meniscus_of_area(a, b, h, area, bmax), halved(a, b, h, area, bmax));
                     match (new, old) {
                         (Some(n), Some(o)) => {
-                            let tol = (bmax - zero_neck_angle(a, b, h)) * 0.5f64.powi(40);
+                            let tol = (bmax - zero_neck_angle(a, b, h)) * ANGLE_WIDTH;
                             assert!(
                                 (n.filling_angle - o.filling_angle).abs() <= tol,
                                 "a {a} b {b} h {h} area {area:e}: {} against {}",

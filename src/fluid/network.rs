@@ -953,23 +953,21 @@ pub const COLLAPSE: f64 = 0.1;
 
 /// The kept triangles at the current positions (scratch of `update_geometry`, not state: it
 /// carries nothing from one call to the next but its allocations). Per triangle t, edge k runs
-/// from vertex k to vertex k + 1 and corner k sits at vertex k.
+/// from vertex k to vertex k + 1 and corner k sits at vertex k; item 3 t + k names both.
 #[derive(Clone, Debug, Default)]
 pub struct Shapes {
-    /// Unit vector u_k of edge k [-] (0 for an edge of zero length).
-    ux: Vec<[f64; 3]>,
-    uy: Vec<[f64; 3]>,
-    /// Length d_k of edge k [m].
-    d: Vec<[f64; 3]>,
-    /// Radius r_k at corner k [m] (0 at a plate vertex).
-    r: Vec<[f64; 3]>,
-    /// Corner k's arc chord vector t R(r_k (u_k + u_{k+2})), R(x, y) = (y, -x) [m^2].
-    cx: Vec<[f64; 3]>,
-    cy: Vec<[f64; 3]>,
+    /// Member vector of item 3 t + k [m^2], what the item adds to the force vector of its wall:
+    /// at a particle's corner the arc chord t R(r_k (u_k + u_{k+2})), R(x, y) = (y, -x), u_k
+    /// the unit vector of edge k (0 on an edge of zero length); at a plate vertex the plate
+    /// edge t R(d_k u_k) from it, d_k the length of edge k.
+    mx: Vec<[f64; 3]>,
+    my: Vec<[f64; 3]>,
     /// Signed area [m^2].
     area: Vec<f64>,
-    /// Per sweep (`Network::sweep_item` order): its vector [m^2] and the weight of its second
-    /// vertex [-] (`Shapes::sweep`).
+    /// Per sweep (`Network::sweep_item` order, edge k of triangle t): its vector
+    /// t R((d_k - r_k - r_{k+1}) u_k) [m^2] and the weight of its second vertex
+    /// (r_k + d_k - r_{k+1}) / (2 d_k) [-] (0.5 on an edge of zero length), r_k the radius at
+    /// corner k (0 at a plate vertex).
     sweep: Vec<([f64; 2], f64)>,
     /// Per wall: its force vector a [m^2].
     wall: Vec<[f64; 2]>,
@@ -978,49 +976,58 @@ pub struct Shapes {
 /// Triangles per block of the inner loops of `Shapes::compute` (the block's edges stay in L1).
 const TRI_BLOCK: usize = 128;
 
+/// One chunk of `Shapes::compute`'s output: the member vectors and areas of its triangles, and
+/// the sweeps on their edges.
+type ShapeChunk<'a> = (&'a mut [[f64; 3]], &'a mut [[f64; 3]], &'a mut [f64], &'a mut [([f64; 2], f64)]);
+
 impl Shapes {
-    /// Edge k of triangle t as a plate edge: t R(d_k u_k) [m^2].
-    #[inline]
-    fn edge(&self, t: usize, k: usize, th: f64) -> [f64; 2] {
-        let (ux, uy, d) = (self.ux[t][k], self.uy[t][k], self.d[t][k]);
-        [th * d * uy, -th * d * ux]
-    }
-
-    /// Item `it` = 3 t + k as a sweep: t R((d_k - r_k - r_{k+1}) u_k) [m^2] and the weight of
-    /// its second vertex (r_k + d_k - r_{k+1}) / (2 d_k) [-].
-    #[inline]
-    fn sweep(&self, it: u32, th: f64) -> ([f64; 2], f64) {
-        let (t, k) = ((it / 3) as usize, (it % 3) as usize);
-        let (ux, uy, d, ra, rb) = (self.ux[t][k], self.uy[t][k], self.d[t][k], self.r[t][k], self.r[t][(k + 1) % 3]);
-        let len = th * (d - ra - rb);
-        ([len * uy, -len * ux], if d > 0.0 { (ra + d - rb) / (2.0 * d) } else { 0.5 })
-    }
-
     /// Every kept triangle of `net` at the given configuration (thickness `th` [m]), in fixed
-    /// chunks of triangles (parallel on large networks). Within a chunk, blocks of `TRI_BLOCK`
-    /// triangles: the vertex gather first, then the edge lengths and unit vectors in one flat
-    /// loop over the block's edges, whose square roots and divisions the compiler vectorises,
-    /// then the corners. Every value is the same IEEE operations on the same operands as a
-    /// triangle at a time would give: the bits do not depend on the blocking.
+    /// chunks of triangles (parallel on large networks), each with the sweeps on its edges
+    /// (`sweep_item` is in triangle order). Within a chunk, blocks of `TRI_BLOCK` triangles:
+    /// the vertex gather first, then the edge lengths and unit vectors in one flat loop over
+    /// the block's edges, whose square roots and divisions the compiler vectorises, then the
+    /// corners and the block's sweeps from the edges still in L1. Every value is the same IEEE
+    /// operations on the same operands as a triangle at a time would give: the bits do not
+    /// depend on the blocking or the chunks.
     fn compute(&mut self, net: &Network, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2], th: f64) {
         let nt = net.tri_vertex.len();
-        for v in [&mut self.ux, &mut self.uy, &mut self.d, &mut self.r, &mut self.cx, &mut self.cy] {
-            v.resize(nt, [0.0; 3]);
-        }
+        self.mx.resize(nt, [0.0; 3]);
+        self.my.resize(nt, [0.0; 3]);
         self.area.resize(nt, 0.0);
-        let slots = (&mut self.ux[..], &mut self.uy[..], &mut self.d[..], &mut self.r[..], &mut self.cx[..], &mut self.cy[..], &mut self.area[..]);
-        crate::chunks::map(super::parallel(nt), crate::chunks::FLUID, slots, |q, (ux, uy, d, rc, cx, cy, area)| {
+        self.sweep.resize(net.sweep_item.len(), ([0.0; 2], 0.0));
+        // the chunks of triangles, each with the sweeps of its edges
+        let size = crate::chunks::FLUID;
+        let mut pieces: Vec<ShapeChunk> = Vec::with_capacity(nt.div_ceil(size));
+        let (mut mx, mut my, mut area, mut sweep) = (&mut self.mx[..], &mut self.my[..], &mut self.area[..], &mut self.sweep[..]);
+        let mut s0 = 0;
+        for t0 in (0..nt).step_by(size) {
+            let m = size.min(nt - t0);
+            let s1 = net.sweep_item.partition_point(|&it| (it as usize) < 3 * (t0 + m));
+            let (a, b) = std::mem::take(&mut mx).split_at_mut(m);
+            let (c, d) = std::mem::take(&mut my).split_at_mut(m);
+            let (e, f) = std::mem::take(&mut area).split_at_mut(m);
+            let (g, h) = std::mem::take(&mut sweep).split_at_mut(s1 - s0);
+            pieces.push((a, c, e, g));
+            (mx, my, area, sweep) = (b, d, f, h);
+            s0 = s1;
+        }
+        let n = net.n_particles;
+        crate::chunks::map_pieces(super::parallel(nt), pieces, |q, (mx, my, area, sweep): ShapeChunk| {
             let _span = crate::spans::chunk("fluid_shapes", q);
             const E: usize = 3 * TRI_BLOCK;
-            let (mut ex, mut ey) = ([0.0f64; E], [0.0f64; E]);
+            let (mut ex, mut ey, mut rc) = ([0.0f64; E], [0.0f64; E], [0.0f64; E]);
+            let (mut ux, mut uy, mut d) = ([0.0f64; E], [0.0f64; E], [0.0f64; E]);
             let t0 = q * crate::chunks::FLUID;
-            for b0 in (0..ux.len()).step_by(TRI_BLOCK) {
-                let m = TRI_BLOCK.min(ux.len() - b0);
+            // the chunk's sweeps: items from 3 t0 on, in triangle order
+            let items = &net.sweep_item[net.sweep_item.partition_point(|&it| (it as usize) < 3 * t0)..];
+            let mut next = 0;
+            for b0 in (0..mx.len()).step_by(TRI_BLOCK) {
+                let m = TRI_BLOCK.min(mx.len() - b0);
                 for l in 0..m {
                     let v = net.tri_vertex[t0 + b0 + l];
                     let mut c = [[0.0; 2]; 3];
                     for k in 0..3 {
-                        (c[k], rc[b0 + l][k]) = net.vertex(v[k], x, y, r, plates);
+                        (c[k], rc[3 * l + k]) = net.vertex(v[k], x, y, r, plates);
                     }
                     for k in 0..3 {
                         ex[3 * l + k] = c[(k + 1) % 3][0] - c[k][0];
@@ -1028,26 +1035,36 @@ impl Shapes {
                     }
                     area[b0 + l] = geom::tri_area_signed(&c);
                 }
-                let (bx, by, bd) = (ux[b0..b0 + m].as_flattened_mut(), uy[b0..b0 + m].as_flattened_mut(), d[b0..b0 + m].as_flattened_mut());
                 for e in 0..3 * m {
                     let de = (ex[e] * ex[e] + ey[e] * ey[e]).sqrt();
-                    bd[e] = de;
+                    d[e] = de;
                     // a select: u = 0 on an edge of zero length
                     let (vx, vy) = (ex[e] / de, ey[e] / de);
-                    (bx[e], by[e]) = if de > 0.0 { (vx, vy) } else { (0.0, 0.0) };
+                    (ux[e], uy[e]) = if de > 0.0 { (vx, vy) } else { (0.0, 0.0) };
                 }
-                for l in b0..b0 + m {
+                for l in 0..m {
+                    let v = net.tri_vertex[t0 + b0 + l];
                     for k in 0..3 {
-                        let (up, rk) = ((k + 2) % 3, rc[l][k]);
-                        cx[l][k] = th * rk * (uy[l][k] + uy[l][up]);
-                        cy[l][k] = -th * rk * (ux[l][k] + ux[l][up]);
+                        let (e, up) = (3 * l + k, 3 * l + (k + 2) % 3);
+                        (mx[b0 + l][k], my[b0 + l][k]) = if v[k] < n {
+                            let rk = rc[e];
+                            (th * rk * (uy[e] + uy[up]), -th * rk * (ux[e] + ux[up]))
+                        } else {
+                            (th * d[e] * uy[e], -th * d[e] * ux[e])
+                        };
                     }
+                }
+                let end = 3 * (t0 + b0 + m);
+                while next < sweep.len() && (items[next] as usize) < end {
+                    let it = items[next] as usize;
+                    let (l, k) = (it / 3 - t0 - b0, it % 3);
+                    let (e, ra, rb) = (3 * l + k, rc[3 * l + k], rc[3 * l + (k + 1) % 3]);
+                    let len = th * (d[e] - ra - rb);
+                    sweep[next] = ([len * uy[e], -len * ux[e]], if d[e] > 0.0 { (ra + d[e] - rb) / (2.0 * d[e]) } else { 0.5 });
+                    next += 1;
                 }
             }
         });
-        let mut sweep = std::mem::take(&mut self.sweep);
-        super::map_into("fluid_sweeps", &mut sweep, net.sweep_item.len(), |q| self.sweep(net.sweep_item[q], th));
-        self.sweep = sweep;
     }
 }
 
@@ -1066,28 +1083,25 @@ pub fn update_geometry_with(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], 
     let mut wv = std::mem::take(&mut shapes.wall);
     let geo = &*shapes;
     let collapsed = (0..nt).filter(|&t| !(geo.area[t] > COLLAPSE * net.tri_area0[t].abs())).count();
-    let n = net.n_particles;
     let nw = net.wall_owner.len();
     // per wall: force vector a (its corner arcs, or its plate edges) and rate vector r = a + its
     // sweep shares
+    // (the member vectors as flat arrays: member 3 t + k is element 3 t + k)
+    let (mx, my) = (geo.mx.as_flattened(), geo.my.as_flattened());
     let one = |w: usize| -> [f64; 2] {
-        let owner = net.wall_owner[w];
         let mut a = [0.0, 0.0];
         for &it in &net.wall_member[net.wall_member_start[w] as usize..net.wall_member_start[w + 1] as usize] {
-            let (t, k) = ((it / 3) as usize, (it % 3) as usize);
-            let v = if owner < n { [geo.cx[t][k], geo.cy[t][k]] } else { geo.edge(t, k, t_th) };
-            a[0] += v[0];
-            a[1] += v[1];
+            a[0] += mx[it as usize];
+            a[1] += my[it as usize];
         }
+        // a component a sweep does not share gets + 0.0 instead of a branch on the mask (a
+        // select): a sum that starts at +0.0 is never -0.0, so adding +0.0 leaves its bits
         for &code in &net.wall_sweep[net.wall_sweep_start[w] as usize..net.wall_sweep_start[w + 1] as usize] {
             let (s, wb) = geo.sweep[(code / 8) as usize];
             let f = if code & 4 == 0 { 1.0 - wb } else { wb };
-            if code & 1 != 0 {
-                a[0] += f * s[0];
-            }
-            if code & 2 != 0 {
-                a[1] += f * s[1];
-            }
+            let (fx, fy) = (f * s[0], f * s[1]);
+            a[0] += if code & 1 != 0 { fx } else { 0.0 };
+            a[1] += if code & 2 != 0 { fy } else { 0.0 };
         }
         a
     };

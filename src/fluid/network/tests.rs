@@ -97,62 +97,77 @@ fn network_is_bit_identical_across_threads() {
 
 #[test]
 fn shapes_are_the_values_of_one_triangle_at_a_time() {
-    // more triangles than one chunk of `chunks::FLUID`, and a block that ends short
+    // more triangles than one chunk of `chunks::FLUID`, and a block that ends short; once
+    // between plates (plate vertices: their items hold plate edges)
     let p = hex_packing(20e-3, 20e-3, 0.4e-3, 0.125e-3, 0.25e-3, 0.03e-3, 1.05, &[], 11);
-    let net = build_network(&p.packing(), &params(&p, PoreModel::Merged)).unwrap();
-    let nt = net.tri_vertex.len();
-    assert!(nt > crate::chunks::FLUID && !nt.is_multiple_of(TRI_BLOCK), "{nt} triangles");
-    // moved particles, one of them onto a neighbour: an edge of zero length
-    let mut rng = Rng(4);
-    let mut x: Vec<f64> = p.x.iter().map(|&v| v + 1e-6 * (2.0 * rng.f64() - 1.0)).collect();
-    let mut y: Vec<f64> = p.y.iter().map(|&v| v + 1e-6 * (2.0 * rng.f64() - 1.0)).collect();
-    let [a, b, _] = net.tri_vertex[nt / 2];
-    (x[b as usize], y[b as usize]) = (x[a as usize], y[a as usize]);
-    let plates = [0.0, 0.0];
-    let th = net.thickness;
-    let one_by_one = |t: usize| {
-        let v = net.tri_vertex[t];
-        let c: [([f64; 2], f64); 3] = std::array::from_fn(|k| net.vertex(v[k], &x, &y, &p.r, plates));
-        let (mut u, mut d) = ([[0.0; 2]; 3], [0.0; 3]);
-        for k in 0..3 {
-            let (ex, ey) = (c[(k + 1) % 3].0[0] - c[k].0[0], c[(k + 1) % 3].0[1] - c[k].0[1]);
-            d[k] = (ex * ex + ey * ey).sqrt();
-            if d[k] > 0.0 {
-                u[k] = [ex / d[k], ey / d[k]];
+    let (lo, hi) = (0..p.x.len()).fold((f64::MAX, f64::MIN), |(lo, hi), i| (lo.min(p.y[i] - p.r[i]), hi.max(p.y[i] + p.r[i])));
+    for plates in [None, Some([lo, hi])] {
+        let mut np = params(&p, PoreModel::Merged);
+        np.mesh.plates = plates;
+        if plates.is_some() {
+            // the projections on a plate sit a particle spacing apart: with the default alpha
+            // the exterior flood takes every triangle along the plates of this loose packing
+            np.mesh.alpha *= 4.0;
+        }
+        let net = build_network(&p.packing(), &np).unwrap();
+        let nt = net.tri_vertex.len();
+        assert!(nt > crate::chunks::FLUID && !nt.is_multiple_of(TRI_BLOCK), "{nt} triangles");
+        // moved particles, one of them onto a neighbour: an edge of zero length
+        let mut rng = Rng(4);
+        let mut x: Vec<f64> = p.x.iter().map(|&v| v + 1e-6 * (2.0 * rng.f64() - 1.0)).collect();
+        let mut y: Vec<f64> = p.y.iter().map(|&v| v + 1e-6 * (2.0 * rng.f64() - 1.0)).collect();
+        let n = net.n_particles;
+        let t_mid = (nt / 2..nt).find(|&t| net.tri_vertex[t].iter().all(|&v| v < n)).unwrap();
+        let [a, b, _] = net.tri_vertex[t_mid];
+        (x[b as usize], y[b as usize]) = (x[a as usize], y[a as usize]);
+        let ys = plates.unwrap_or([0.0, 0.0]);
+        let th = net.thickness;
+        let one_by_one = |t: usize| {
+            let v = net.tri_vertex[t];
+            let c: [([f64; 2], f64); 3] = std::array::from_fn(|k| net.vertex(v[k], &x, &y, &p.r, ys));
+            let (mut u, mut d) = ([[0.0; 2]; 3], [0.0; 3]);
+            for k in 0..3 {
+                let (ex, ey) = (c[(k + 1) % 3].0[0] - c[k].0[0], c[(k + 1) % 3].0[1] - c[k].0[1]);
+                d[k] = (ex * ex + ey * ey).sqrt();
+                if d[k] > 0.0 {
+                    u[k] = [ex / d[k], ey / d[k]];
+                }
             }
-        }
-        let corner: [[f64; 2]; 3] = std::array::from_fn(|k| {
-            let (uk, up, r) = (u[k], u[(k + 2) % 3], c[k].1);
-            [th * r * (uk[1] + up[1]), -th * r * (uk[0] + up[0])]
-        });
-        (u, d, c.map(|q| q.1), corner, geom::tri_area_signed(&c.map(|q| q.0)))
-    };
-    for threads in [1, 3] {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        let mut s = Shapes::default();
-        pool.install(|| s.compute(&net, &x, &y, &p.r, plates, th));
-        let mut degenerate = 0;
-        for t in 0..nt {
-            let (u, d, r, corner, area) = one_by_one(t);
-            let bits = |v: &[f64]| v.iter().map(|q| q.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&s.ux[t]), bits(&u.map(|q| q[0])), "triangle {t}");
-            assert_eq!(bits(&s.uy[t]), bits(&u.map(|q| q[1])), "triangle {t}");
-            assert_eq!(bits(&s.d[t]), bits(&d), "triangle {t}");
-            assert_eq!(bits(&s.r[t]), bits(&r), "triangle {t}");
-            assert_eq!(bits(&s.cx[t]), bits(&corner.map(|q| q[0])), "triangle {t}");
-            assert_eq!(bits(&s.cy[t]), bits(&corner.map(|q| q[1])), "triangle {t}");
-            assert_eq!(s.area[t].to_bits(), area.to_bits(), "triangle {t}");
-            degenerate += d.iter().filter(|&&q| q == 0.0).count();
-        }
-        assert!(degenerate > 0, "the test moved no edge to zero length");
-        assert_eq!(s.sweep.len(), net.sweep_item.len());
-        for (q, &it) in net.sweep_item.iter().enumerate() {
-            let (t, k) = ((it / 3) as usize, (it % 3) as usize);
-            let (u, d, r, _, _) = one_by_one(t);
-            let len = th * (d[k] - r[k] - r[(k + 1) % 3]);
-            let wb = if d[k] > 0.0 { (r[k] + d[k] - r[(k + 1) % 3]) / (2.0 * d[k]) } else { 0.5 };
-            let ([sx, sy], w) = s.sweep[q];
-            assert_eq!([sx.to_bits(), sy.to_bits(), w.to_bits()], [(len * u[k][1]).to_bits(), (-len * u[k][0]).to_bits(), wb.to_bits()], "sweep {q}");
+            let member: [[f64; 2]; 3] = std::array::from_fn(|k| {
+                if v[k] < n {
+                    let (uk, up, r) = (u[k], u[(k + 2) % 3], c[k].1);
+                    [th * r * (uk[1] + up[1]), -th * r * (uk[0] + up[0])]
+                } else {
+                    [th * d[k] * u[k][1], -th * d[k] * u[k][0]]
+                }
+            });
+            (u, d, c.map(|q| q.1), member, geom::tri_area_signed(&c.map(|q| q.0)))
+        };
+        for threads in [1, 3] {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut s = Shapes::default();
+            pool.install(|| s.compute(&net, &x, &y, &p.r, ys, th));
+            let (mut degenerate, mut plate_items) = (0, 0);
+            for t in 0..nt {
+                let (_, d, _, member, area) = one_by_one(t);
+                let bits = |v: &[f64]| v.iter().map(|q| q.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&s.mx[t]), bits(&member.map(|q| q[0])), "triangle {t}");
+                assert_eq!(bits(&s.my[t]), bits(&member.map(|q| q[1])), "triangle {t}");
+                assert_eq!(s.area[t].to_bits(), area.to_bits(), "triangle {t}");
+                degenerate += d.iter().filter(|&&q| q == 0.0).count();
+                plate_items += net.tri_vertex[t].iter().filter(|&&v| v >= n).count();
+            }
+            assert!(degenerate > 0, "the test moved no edge to zero length");
+            assert_eq!(plate_items > 0, plates.is_some(), "plate vertices only between plates");
+            assert_eq!(s.sweep.len(), net.sweep_item.len());
+            for (q, &it) in net.sweep_item.iter().enumerate() {
+                let (t, k) = ((it / 3) as usize, (it % 3) as usize);
+                let (u, d, r, _, _) = one_by_one(t);
+                let len = th * (d[k] - r[k] - r[(k + 1) % 3]);
+                let wb = if d[k] > 0.0 { (r[k] + d[k] - r[(k + 1) % 3]) / (2.0 * d[k]) } else { 0.5 };
+                let ([sx, sy], w) = s.sweep[q];
+                assert_eq!([sx.to_bits(), sy.to_bits(), w.to_bits()], [(len * u[k][1]).to_bits(), (-len * u[k][0]).to_bits(), wb.to_bits()], "sweep {q}");
+            }
         }
     }
 }

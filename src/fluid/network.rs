@@ -962,8 +962,6 @@ pub struct Shapes {
     /// edge t R(d_k u_k) from it, d_k the length of edge k.
     mx: Vec<[f64; 3]>,
     my: Vec<[f64; 3]>,
-    /// Signed area [m^2].
-    area: Vec<f64>,
     /// Per sweep (`Network::sweep_item` order, edge k of triangle t): its vector
     /// t R((d_k - r_k - r_{k+1}) u_k) [m^2] and the weight of its second vertex
     /// (r_k + d_k - r_{k+1}) / (2 d_k) [-] (0.5 on an edge of zero length), r_k the radius at
@@ -976,9 +974,9 @@ pub struct Shapes {
 /// Triangles per block of the inner loops of `Shapes::compute` (the block's edges stay in L1).
 const TRI_BLOCK: usize = 128;
 
-/// One chunk of `Shapes::compute`'s output: the member vectors and areas of its triangles, and
-/// the sweeps on their edges.
-type ShapeChunk<'a> = (&'a mut [[f64; 3]], &'a mut [[f64; 3]], &'a mut [f64], &'a mut [([f64; 2], f64)]);
+/// One chunk of `Shapes::compute`'s output: the member vectors of its triangles, and the
+/// sweeps on their edges.
+type ShapeChunk<'a> = (&'a mut [[f64; 3]], &'a mut [[f64; 3]], &'a mut [([f64; 2], f64)]);
 
 impl Shapes {
     /// Every kept triangle of `net` at the given configuration (thickness `th` [m]), in fixed
@@ -988,31 +986,30 @@ impl Shapes {
     /// the block's edges, whose square roots and divisions the compiler vectorises, then the
     /// corners and the block's sweeps from the edges still in L1. Every value is the same IEEE
     /// operations on the same operands as a triangle at a time would give: the bits do not
-    /// depend on the blocking or the chunks.
-    fn compute(&mut self, net: &Network, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2], th: f64) {
+    /// depend on the blocking or the chunks. Returns the number of collapsed triangles: signed
+    /// area not above `COLLAPSE` times the magnitude of the area at the mesh.
+    fn compute(&mut self, net: &Network, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2], th: f64) -> usize {
         let nt = net.tri_vertex.len();
         self.mx.resize(nt, [0.0; 3]);
         self.my.resize(nt, [0.0; 3]);
-        self.area.resize(nt, 0.0);
         self.sweep.resize(net.sweep_item.len(), ([0.0; 2], 0.0));
         // the chunks of triangles, each with the sweeps of its edges
         let size = crate::chunks::FLUID;
         let mut pieces: Vec<ShapeChunk> = Vec::with_capacity(nt.div_ceil(size));
-        let (mut mx, mut my, mut area, mut sweep) = (&mut self.mx[..], &mut self.my[..], &mut self.area[..], &mut self.sweep[..]);
+        let (mut mx, mut my, mut sweep) = (&mut self.mx[..], &mut self.my[..], &mut self.sweep[..]);
         let mut s0 = 0;
         for t0 in (0..nt).step_by(size) {
             let m = size.min(nt - t0);
             let s1 = net.sweep_item.partition_point(|&it| (it as usize) < 3 * (t0 + m));
             let (a, b) = std::mem::take(&mut mx).split_at_mut(m);
             let (c, d) = std::mem::take(&mut my).split_at_mut(m);
-            let (e, f) = std::mem::take(&mut area).split_at_mut(m);
-            let (g, h) = std::mem::take(&mut sweep).split_at_mut(s1 - s0);
-            pieces.push((a, c, e, g));
-            (mx, my, area, sweep) = (b, d, f, h);
+            let (e, f) = std::mem::take(&mut sweep).split_at_mut(s1 - s0);
+            pieces.push((a, c, e));
+            (mx, my, sweep) = (b, d, f);
             s0 = s1;
         }
         let n = net.n_particles;
-        crate::chunks::map_pieces(super::parallel(nt), pieces, |q, (mx, my, area, sweep): ShapeChunk| {
+        let collapsed = crate::chunks::map_pieces(super::parallel(nt), pieces, |q, (mx, my, sweep): ShapeChunk| {
             let _span = crate::spans::chunk("fluid_shapes", q);
             const E: usize = 3 * TRI_BLOCK;
             let (mut ex, mut ey, mut rc) = ([0.0f64; E], [0.0f64; E], [0.0f64; E]);
@@ -1020,7 +1017,7 @@ impl Shapes {
             let t0 = q * crate::chunks::FLUID;
             // the chunk's sweeps: items from 3 t0 on, in triangle order
             let items = &net.sweep_item[net.sweep_item.partition_point(|&it| (it as usize) < 3 * t0)..];
-            let mut next = 0;
+            let (mut next, mut collapsed) = (0, 0);
             for b0 in (0..mx.len()).step_by(TRI_BLOCK) {
                 let m = TRI_BLOCK.min(mx.len() - b0);
                 for l in 0..m {
@@ -1033,7 +1030,8 @@ impl Shapes {
                         ex[3 * l + k] = c[(k + 1) % 3][0] - c[k][0];
                         ey[3 * l + k] = c[(k + 1) % 3][1] - c[k][1];
                     }
-                    area[b0 + l] = geom::tri_area_signed(&c);
+                    let t = t0 + b0 + l;
+                    collapsed += usize::from(!(geom::tri_area_signed(&c) > COLLAPSE * net.tri_area0[t].abs()));
                 }
                 for e in 0..3 * m {
                     let de = (ex[e] * ex[e] + ey[e] * ey[e]).sqrt();
@@ -1064,7 +1062,9 @@ impl Shapes {
                     next += 1;
                 }
             }
+            collapsed
         });
+        collapsed.into_iter().sum()
     }
 }
 
@@ -1077,12 +1077,10 @@ pub fn update_geometry(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], plate
 /// `update_geometry` with the caller's scratch (the same results).
 #[inline(never)]
 pub fn update_geometry_with(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2], shapes: &mut Shapes) -> GeometryCheck {
-    let nt = net.tri_vertex.len();
     let t_th = net.thickness;
-    shapes.compute(net, x, y, r, plates, t_th);
+    let collapsed = shapes.compute(net, x, y, r, plates, t_th);
     let mut wv = std::mem::take(&mut shapes.wall);
     let geo = &*shapes;
-    let collapsed = (0..nt).filter(|&t| !(geo.area[t] > COLLAPSE * net.tri_area0[t].abs())).count();
     let nw = net.wall_owner.len();
     // per wall: force vector a (its corner arcs, or its plate edges) and rate vector r = a + its
     // sweep shares

@@ -146,18 +146,20 @@ fn shapes_are_the_values_of_one_triangle_at_a_time() {
         for threads in [1, 3] {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             let mut s = Shapes::default();
-            pool.install(|| s.compute(&net, &x, &y, &p.r, ys, th));
-            let (mut degenerate, mut plate_items) = (0, 0);
+            let collapsed = pool.install(|| s.compute(&net, &x, &y, &p.r, ys, th));
+            let (mut degenerate, mut plate_items, mut flat) = (0, 0, 0);
             for t in 0..nt {
                 let (_, d, _, member, area) = one_by_one(t);
                 let bits = |v: &[f64]| v.iter().map(|q| q.to_bits()).collect::<Vec<_>>();
                 assert_eq!(bits(&s.mx[t]), bits(&member.map(|q| q[0])), "triangle {t}");
                 assert_eq!(bits(&s.my[t]), bits(&member.map(|q| q[1])), "triangle {t}");
-                assert_eq!(s.area[t].to_bits(), area.to_bits(), "triangle {t}");
+                flat += usize::from(!(area > COLLAPSE * net.tri_area0[t].abs()));
                 degenerate += d.iter().filter(|&&q| q == 0.0).count();
                 plate_items += net.tri_vertex[t].iter().filter(|&&v| v >= n).count();
             }
             assert!(degenerate > 0, "the test moved no edge to zero length");
+            assert_eq!(collapsed, flat);
+            assert!(collapsed > 0, "the triangles of the zero-length edge have collapsed");
             assert_eq!(plate_items > 0, plates.is_some(), "plate vertices only between plates");
             assert_eq!(s.sweep.len(), net.sweep_item.len());
             for (q, &it) in net.sweep_item.iter().enumerate() {

@@ -960,8 +960,7 @@ pub struct Shapes {
     /// at a particle's corner the arc chord t R(r_k (u_k + u_{k+2})), R(x, y) = (y, -x), u_k
     /// the unit vector of edge k (0 on an edge of zero length); at a plate vertex the plate
     /// edge t R(d_k u_k) from it, d_k the length of edge k.
-    mx: Vec<[f64; 3]>,
-    my: Vec<[f64; 3]>,
+    member: Vec<[[f64; 2]; 3]>,
     /// Per sweep (`Network::sweep_item` order, edge k of triangle t): its vector
     /// t R((d_k - r_k - r_{k+1}) u_k) [m^2] and the weight of its second vertex
     /// (r_k + d_k - r_{k+1}) / (2 d_k) [-] (0.5 on an edge of zero length), r_k the radius at
@@ -976,7 +975,7 @@ const TRI_BLOCK: usize = 128;
 
 /// One chunk of `Shapes::compute`'s output: the member vectors of its triangles, and the
 /// sweeps on their edges.
-type ShapeChunk<'a> = (&'a mut [[f64; 3]], &'a mut [[f64; 3]], &'a mut [([f64; 2], f64)]);
+type ShapeChunk<'a> = (&'a mut [[[f64; 2]; 3]], &'a mut [([f64; 2], f64)]);
 
 impl Shapes {
     /// Every kept triangle of `net` at the given configuration (thickness `th` [m]), in fixed
@@ -990,26 +989,24 @@ impl Shapes {
     /// area not above `COLLAPSE` times the magnitude of the area at the mesh.
     fn compute(&mut self, net: &Network, x: &[f64], y: &[f64], r: &[f64], plates: [f64; 2], th: f64) -> usize {
         let nt = net.tri_vertex.len();
-        self.mx.resize(nt, [0.0; 3]);
-        self.my.resize(nt, [0.0; 3]);
+        self.member.resize(nt, [[0.0; 2]; 3]);
         self.sweep.resize(net.sweep_item.len(), ([0.0; 2], 0.0));
         // the chunks of triangles, each with the sweeps of its edges
         let size = crate::chunks::FLUID;
         let mut pieces: Vec<ShapeChunk> = Vec::with_capacity(nt.div_ceil(size));
-        let (mut mx, mut my, mut sweep) = (&mut self.mx[..], &mut self.my[..], &mut self.sweep[..]);
+        let (mut member, mut sweep) = (&mut self.member[..], &mut self.sweep[..]);
         let mut s0 = 0;
         for t0 in (0..nt).step_by(size) {
             let m = size.min(nt - t0);
             let s1 = net.sweep_item.partition_point(|&it| (it as usize) < 3 * (t0 + m));
-            let (a, b) = std::mem::take(&mut mx).split_at_mut(m);
-            let (c, d) = std::mem::take(&mut my).split_at_mut(m);
-            let (e, f) = std::mem::take(&mut sweep).split_at_mut(s1 - s0);
-            pieces.push((a, c, e));
-            (mx, my, sweep) = (b, d, f);
+            let (a, b) = std::mem::take(&mut member).split_at_mut(m);
+            let (c, d) = std::mem::take(&mut sweep).split_at_mut(s1 - s0);
+            pieces.push((a, c));
+            (member, sweep) = (b, d);
             s0 = s1;
         }
         let n = net.n_particles;
-        let collapsed = crate::chunks::map_pieces(super::parallel(nt), pieces, |q, (mx, my, sweep): ShapeChunk| {
+        let collapsed = crate::chunks::map_pieces(super::parallel(nt), pieces, |q, (member, sweep): ShapeChunk| {
             let _span = crate::spans::chunk("fluid_shapes", q);
             const E: usize = 3 * TRI_BLOCK;
             let (mut ex, mut ey, mut rc) = ([0.0f64; E], [0.0f64; E], [0.0f64; E]);
@@ -1018,8 +1015,8 @@ impl Shapes {
             // the chunk's sweeps: items from 3 t0 on, in triangle order
             let items = &net.sweep_item[net.sweep_item.partition_point(|&it| (it as usize) < 3 * t0)..];
             let (mut next, mut collapsed) = (0, 0);
-            for b0 in (0..mx.len()).step_by(TRI_BLOCK) {
-                let m = TRI_BLOCK.min(mx.len() - b0);
+            for b0 in (0..member.len()).step_by(TRI_BLOCK) {
+                let m = TRI_BLOCK.min(member.len() - b0);
                 for l in 0..m {
                     let v = net.tri_vertex[t0 + b0 + l];
                     let mut c = [[0.0; 2]; 3];
@@ -1044,11 +1041,11 @@ impl Shapes {
                     let v = net.tri_vertex[t0 + b0 + l];
                     for k in 0..3 {
                         let (e, up) = (3 * l + k, 3 * l + (k + 2) % 3);
-                        (mx[b0 + l][k], my[b0 + l][k]) = if v[k] < n {
+                        member[b0 + l][k] = if v[k] < n {
                             let rk = rc[e];
-                            (th * rk * (uy[e] + uy[up]), -th * rk * (ux[e] + ux[up]))
+                            [th * rk * (uy[e] + uy[up]), -th * rk * (ux[e] + ux[up])]
                         } else {
-                            (th * d[e] * uy[e], -th * d[e] * ux[e])
+                            [th * d[e] * uy[e], -th * d[e] * ux[e]]
                         };
                     }
                 }
@@ -1084,13 +1081,14 @@ pub fn update_geometry_with(net: &mut Network, x: &[f64], y: &[f64], r: &[f64], 
     let nw = net.wall_owner.len();
     // per wall: force vector a (its corner arcs, or its plate edges) and rate vector r = a + its
     // sweep shares
-    // (the member vectors as flat arrays: member 3 t + k is element 3 t + k)
-    let (mx, my) = (geo.mx.as_flattened(), geo.my.as_flattened());
+    // (the member vectors as one flat array: member 3 t + k is element 3 t + k)
+    let member = geo.member.as_flattened();
     let one = |w: usize| -> [f64; 2] {
         let mut a = [0.0, 0.0];
         for &it in &net.wall_member[net.wall_member_start[w] as usize..net.wall_member_start[w + 1] as usize] {
-            a[0] += mx[it as usize];
-            a[1] += my[it as usize];
+            let v = member[it as usize];
+            a[0] += v[0];
+            a[1] += v[1];
         }
         // a component a sweep does not share gets + 0.0 instead of a branch on the mask (a
         // select): a sum that starts at +0.0 is never -0.0, so adding +0.0 leaves its bits

@@ -151,8 +151,7 @@ fn shapes_are_the_values_of_one_triangle_at_a_time() {
             for t in 0..nt {
                 let (_, d, _, member, area) = one_by_one(t);
                 let bits = |v: &[f64]| v.iter().map(|q| q.to_bits()).collect::<Vec<_>>();
-                assert_eq!(bits(&s.mx[t]), bits(&member.map(|q| q[0])), "triangle {t}");
-                assert_eq!(bits(&s.my[t]), bits(&member.map(|q| q[1])), "triangle {t}");
+                assert_eq!(bits(s.member[t].as_flattened()), bits(member.as_flattened()), "triangle {t}");
                 flat += usize::from(!(area > COLLAPSE * net.tri_area0[t].abs()));
                 degenerate += d.iter().filter(|&&q| q == 0.0).count();
                 plate_items += net.tri_vertex[t].iter().filter(|&&v| v >= n).count();

@@ -973,9 +973,9 @@ pub struct Shapes {
 /// Triangles per block of the inner loops of `Shapes::compute` (the block's edges stay in L1).
 const TRI_BLOCK: usize = 128;
 
-/// One chunk of `Shapes::compute`'s output: the member vectors of its triangles, and the
-/// sweeps on their edges.
-type ShapeChunk<'a> = (&'a mut [[[f64; 2]; 3]], &'a mut [([f64; 2], f64)]);
+/// One chunk of `Shapes::compute`: the member vectors of its triangles, the sweeps on their
+/// edges, and those sweeps' items (`Network::sweep_item`).
+type ShapeChunk<'a> = (&'a mut [[[f64; 2]; 3]], &'a mut [([f64; 2], f64)], &'a [u32]);
 
 impl Shapes {
     /// Every kept triangle of `net` at the given configuration (thickness `th` [m]), in fixed
@@ -1001,19 +1001,17 @@ impl Shapes {
             let s1 = net.sweep_item.partition_point(|&it| (it as usize) < 3 * (t0 + m));
             let (a, b) = std::mem::take(&mut member).split_at_mut(m);
             let (c, d) = std::mem::take(&mut sweep).split_at_mut(s1 - s0);
-            pieces.push((a, c));
+            pieces.push((a, c, &net.sweep_item[s0..s1]));
             (member, sweep) = (b, d);
             s0 = s1;
         }
         let n = net.n_particles;
-        let collapsed = crate::chunks::map_pieces(super::parallel(nt), pieces, |q, (member, sweep): ShapeChunk| {
+        let collapsed = crate::chunks::map_pieces(super::parallel(nt), pieces, |q, (member, sweep, items): ShapeChunk| {
             let _span = crate::spans::chunk("fluid_shapes", q);
             const E: usize = 3 * TRI_BLOCK;
             let (mut ex, mut ey, mut rc) = ([0.0f64; E], [0.0f64; E], [0.0f64; E]);
             let (mut ux, mut uy, mut d) = ([0.0f64; E], [0.0f64; E], [0.0f64; E]);
             let t0 = q * crate::chunks::FLUID;
-            // the chunk's sweeps: items from 3 t0 on, in triangle order
-            let items = &net.sweep_item[net.sweep_item.partition_point(|&it| (it as usize) < 3 * t0)..];
             let (mut next, mut collapsed) = (0, 0);
             for b0 in (0..member.len()).step_by(TRI_BLOCK) {
                 let m = TRI_BLOCK.min(member.len() - b0);
@@ -1050,7 +1048,7 @@ impl Shapes {
                     }
                 }
                 let end = 3 * (t0 + b0 + m);
-                while next < sweep.len() && (items[next] as usize) < end {
+                while next < items.len() && (items[next] as usize) < end {
                     let it = items[next] as usize;
                     let (l, k) = (it / 3 - t0 - b0, it % 3);
                     let (e, ra, rb) = (3 * l + k, rc[3 * l + k], rc[3 * l + (k + 1) % 3]);

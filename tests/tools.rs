@@ -60,3 +60,49 @@ fn ab_runs_alternates_builds_and_checks_their_hashes() {
     let o = ab_runs(&[s, "--build", &format!("c={}", wc.display()), "--build", &b, "--rounds", "1"]);
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
 }
+
+/// `python3 tools/fluid_reference_study.py ARGS`.
+fn study(args: &[&str]) -> std::process::Output {
+    Command::new("python3").arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tools/fluid_reference_study.py")).args(args).output().expect("run python3")
+}
+
+/// A second study's realizations (another --dt-safety) pool into the first's statistics; the
+/// same realizations twice, or another case, are refused.
+#[cfg(unix)]
+#[test]
+fn reference_study_pools_the_realizations_of_another_study() {
+    let t = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/small_wet.toml")).unwrap();
+    let scene = write_scene(t.path(), "s.toml", &text);
+    let s = scene.to_str().unwrap();
+    // whole runs of the small wet scene (about a second each)
+    let exe = format!("--exe={}", exe().display());
+    let dir = |n: &str| t.path().join(n).to_str().unwrap().to_string();
+    let (a, b, c, d) = (dir("a"), dir("b"), dir("c"), dir("d"));
+    let cases = ["--case", "ref=flow_interval=1", "--case", "default="];
+    fn common<'a>(s: &'a str, exe: &'a str, cases: &[&'a str], out: &'a str) -> Vec<&'a str> {
+        [vec![s, "--out", out, "--realizations", "2", "--jobs", "2", "--drop-replays", "--no-pictures", exe], cases.to_vec()].concat()
+    }
+    let o = study(&common(s, &exe, &cases, &a));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stdout(&o).contains(", 2 realizations per case"), "{}", stdout(&o));
+    let o = study(&[common(s, &exe, &cases, &b), vec!["--dt-safety", "0.299985", "--pool", &a]].concat());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(out.contains(", 4 realizations per case") && out.contains(&format!("and those of {a}")), "{out}");
+    assert!(out.lines().any(|l| l.starts_with("| default | defaults | ")), "{out}");
+    // the same time steps again are the same realizations, not more of them
+    let o = study(&[common(s, &exe, &cases, &c), vec!["--pool", &a]].concat());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("repeats the realization"), "{}", stderr(&o));
+    assert!(!Path::new(&c).join("ref_0").join("summary.json").exists(), "a refused pool runs nothing");
+    // a case of the same name with other keys does not pool
+    let other = [
+        vec![s, "--out", &d, "--realizations", "2", "--dt-safety", "0.299985", "--no-pictures", &exe, "--pool", &a],
+        vec!["--case", "ref=flow_interval=1", "--case", "default=flow_interval=4"],
+    ]
+    .concat();
+    let o = study(&other);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("default_0.toml is not case default"), "{}", stderr(&o));
+}

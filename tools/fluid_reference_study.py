@@ -20,6 +20,15 @@ replay/ (about 23 MB at 20 mm); `--drop-replays` deletes it once the run has fin
 needs only summary.json and curve.csv), for studies of hundreds of runs; `--no-pictures` runs
 them without the PNG pictures (about 6 MB a run). A finished run made with or without pictures
 counts as the same case either way.
+
+`--pool DIR` (repeatable) adds the runs of another study of the same scene, size and cases whose
+realizations have other time steps (made with another --dt-safety, for example half a step off:
+0.3 x (1 - 0.5 STEP)) to every case's statistics: the reference's own sampling error is shared by
+every row, so more reference runs tighten every comparison. DIR's runs must be finished; nothing
+is run there.
+
+    tools/fluid_reference_study.py scenes/wet_100.toml --out study20h --size 0.02 --realizations 8 \\
+        --dt-safety 0.299985 --case ref=... --case default= --pool study20
 """
 import argparse, csv, json, math, os, re, shutil, subprocess, sys
 from concurrent.futures import ThreadPoolExecutor
@@ -95,6 +104,7 @@ def main():
     ap.add_argument('--jobs', type=int, default=2)
     ap.add_argument('--drop-replays', action='store_true', help="delete each finished run's replay/ (keeps summary.json, curve.csv, pictures)")
     ap.add_argument('--no-pictures', action='store_true', help='runs write no PNG pictures (pictures = false in [output]; about 6 MB and 0.1 s a run)')
+    ap.add_argument('--pool', action='append', default=[], help="another finished study's directory whose runs of the same cases join the statistics")
     ap.add_argument('--exe', default=os.path.join(os.path.dirname(os.path.abspath(__file__)), '..', 'target', 'release', 'mesofrac'))
     a = ap.parse_args()
     base = open(a.scene).read()
@@ -123,6 +133,24 @@ def main():
                 open(run + '.toml', 'w').write(text)
             runs.append(run)
 
+    # the pooled studies first: nothing runs for a pool that cannot join
+    steps_seen = {(name, a.dt_safety * (1 - j * a.step)) for name, _ in cases for j in range(a.realizations)}
+    for d in a.pool:
+        for name, keys in cases:
+            for j in range(a.realizations):
+                run = os.path.join(d, f'{name}_{j}')
+                if not os.path.exists(os.path.join(run, 'summary.json')) or not os.path.exists(run + '.toml'):
+                    bad(f'--pool {d}: {run} has not finished (run that study first)')
+                text = open(run + '.toml').read()
+                m = re.search(r'(?m)^dt_safety = (.*)$', text)
+                dts = float(m.group(1)) if m else None
+                same = dts is not None and text in [case_text(base, a.size, keys, dts, pictures=p) for p in (True, False) if p or not sets_pictures(base)]
+                if not same:
+                    bad(f'--pool {d}: {run}.toml is not case {name} of this scene and size')
+                if (name, dts) in steps_seen:
+                    bad(f'--pool {d}: {run} repeats the realization with dt_safety {dts!r}; pool studies made with another --dt-safety')
+                steps_seen.add((name, dts))
+
     def one(run):
         if not os.path.exists(os.path.join(run, 'summary.json')):
             r = subprocess.run([a.exe, 'run', run + '.toml', '--out', run, '--threads', '1', '--quiet'], capture_output=True, text=True)
@@ -134,6 +162,9 @@ def main():
     with ThreadPoolExecutor(a.jobs) as pool:
         list(pool.map(one, runs))
     data = {name: [load(os.path.join(a.out, f'{name}_{j}')) for j in range(a.realizations)] for name, _ in cases}
+    for d in a.pool:
+        for name, _ in cases:
+            data[name] += [load(os.path.join(d, f'{name}_{j}')) for j in range(a.realizations)]
     ref_name = cases[0][0]
     ref = data[ref_name]
     rc = mean_curve(ref)
@@ -142,7 +173,8 @@ def main():
     p0 = rc[0][1]
     fr, sr = mean_sd([r[0]['strength_mpa'] for r in ref])
     er, ser = mean_sd([r[0]['strain_at_peak'] for r in ref])
-    out = [f'{a.scene}' + (f' at {a.size} m' if a.size else '') + f', {a.realizations} realizations per case (dt_safety {a.dt_safety} x (1 - j {a.step:g})); reference `{ref_name}`: f_c {fr:.2f} +- {sr:.2f} MPa, strain at peak {100 * er:.4f} +- {100 * ser:.4f} %.',
+    sets = f'dt_safety {a.dt_safety} x (1 - j {a.step:g})' + ''.join(f', and those of {d}' for d in a.pool)
+    out = [f'{a.scene}' + (f' at {a.size} m' if a.size else '') + f', {len(ref)} realizations per case ({sets}); reference `{ref_name}`: f_c {fr:.2f} +- {sr:.2f} MPa, strain at peak {100 * er:.4f} +- {100 * ser:.4f} %.',
            '', '| case | keys | f_c MPa (mean +- sd) | f_c vs reference | strain at peak vs reference | stress RMS to peak / 70 % | p_mean RMS to peak / 70 % | steps |', '|---|---|---|---|---|---|---|---|']
     for name, keys in cases:
         rs = data[name]

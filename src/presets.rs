@@ -83,12 +83,12 @@ pub const KEYS: [&str; 6] = ["dt_safety", "flow_interval", "pressure_solver", "p
 
 /// Screening. Dry, measured on the 50 mm reference specimen at 100 1/s (4 realizations per
 /// setting, docs/accuracy.md): dt_safety 0.9 gives f_c 2.4 % below the reference with 4.4 times
-/// fewer steps. The flow solve runs every 4 steps instead of 2: on the 20 mm wet specimen at
-/// 100 1/s (eight realizations 1e-4 apart in dt per setting) flow_interval 4 gives f_c +1.5 +-
-/// 2.0 % of the reference setting (the standard 2: +1.0 +- 2.0 %) and mean stress and pore
-/// pressure curves within 0.6 and 1.0 % RMS of it up to the peak (docs/accuracy.md, section 2),
-/// for half the exchanges. The other fluid keys stay at the standard values (their coarser
-/// values were not measured with realizations that scatter as far as the fracture does).
+/// fewer steps. The flow solve runs every 4 steps: on the 20 mm wet specimen at 100 1/s (eight
+/// realizations 1e-4 apart in dt per setting) flow_interval 4 gives f_c +1.5 +- 2.0 % of the
+/// reference setting and mean stress and pore pressure curves within 0.6 and 1.0 % RMS of it
+/// up to the peak (docs/accuracy.md, section 2), for a quarter of the standard preset's
+/// exchanges. The other fluid keys stay at the standard values (their coarser values were not
+/// measured with realizations that scatter as far as the fracture does).
 pub const FAST: PresetValues = PresetValues {
     dt_safety: 0.9,
     flow_interval: 4,
@@ -101,19 +101,18 @@ pub const FAST: PresetValues = PresetValues {
 /// The default. Measured on the reference specimen at 100 1/s (4 realizations per setting,
 /// docs/accuracy.md): dt_safety 0.3 gives f_c 0.6 +- 1.0 % below the reference, within the
 /// 1 % bar of this preset; the earlier default 0.5 gave 3.1 +- 1.0 % below it (0.5 to 0.9 all
-/// 2.4-3.1 % below), so the standard step is 0.3 at 1.7 times the steps of 0.5. The fluid keys:
-/// on the calibrated 10 mm wet specimen none moves f_c beyond the realization scatter, and the
-/// pre-peak curves follow the reference setting within 0.5 % (tests/fluid_coupled.rs); on the
-/// 20 mm wet specimen at 100 1/s, 320 realizations per side, f_c is the reference setting's
-/// within +0.07 +- 0.46 % and the strain at peak 1.55 +- 0.53 % early (docs/accuracy.md,
-/// section 2: outside issue 10's 1 % bar for the strain at peak). That offset is the lag of
-/// the exchange (flow_interval 2) and of the geometry (remesh_check_interval 10) together:
-/// with both at 1 it is -0.14 +- 0.56 %, with either alone at 1 about half of it remains, and
-/// the CG tolerance plays no part (1e-12 alone: -1.65 +- 0.53 %). Both at 1 cost about 2.4
-/// times the wall time of the 20 mm run, so the standard values stay.
+/// 2.4-3.1 % below), so the standard step is 0.3 at 1.7 times the steps of 0.5. The fluid keys,
+/// on the 20 mm wet specimen at 100 1/s with 640 realizations per side (docs/accuracy.md,
+/// section 2): the exchange every step (flow_interval 1) keeps f_c within -0.04 +- 0.28 % and
+/// the strain at peak within -0.29 +- 0.39 % of the reference setting, the curves within 0.06
+/// (stress) and 0.19 % (pore pressure) RMS to the peak; every other step (flow_interval 2, the
+/// standard value until 2026-12-24) put the strain at peak 1.11 +- 0.37 % early, outside issue
+/// 10's 1 % bar, for about a fifth less wet run time. A geometry check every 10 steps and CG
+/// to 1e-10 move nothing that 640 runs resolve. Set `flow_interval = 2` to reproduce a wet run
+/// made with the earlier standard preset.
 pub const STANDARD: PresetValues = PresetValues {
     dt_safety: 0.3,
-    flow_interval: 2,
+    flow_interval: 1,
     pressure_solver: PressureSolver::Cg,
     pressure_tolerance: 1e-10,
     remesh_distance: 0.1,

@@ -607,20 +607,18 @@ pub struct Numerics {
     pub pressure_tolerance: f64,
     /// [steps] [1, 1000]: DEM steps per pore-network flow solve: the walls and each cell's
     /// undrained pressure follow the particles every step, the exchange between cells (pressure
-    /// solve and transport) runs every `flow_interval` steps over the time since the last one (20
-    /// mm wet at 100 1/s, eight realizations each: f_c +1.0, +1.5, +1.8 % +- 2-2.6 % of the
-    /// reference setting for intervals 2, 4, 8, within the scatter; mean pore pressure curve
-    /// to the peak within 0.8, 1.0, 1.1 %; with 320 realizations the defaults give f_c +0.07
-    /// +- 0.46 % and the strain at peak -1.55 +- 0.53 %: docs/accuracy.md, section 2).
+    /// solve and transport) runs every `flow_interval` steps over the time since the last one.
+    /// 1 (the standard preset) keeps f_c and the strain at peak within 0.3 % of the reference
+    /// setting on the 20 mm wet specimen at 100 1/s; 2 puts the strain at peak 1.1 % early for
+    /// about a fifth less wet run time; 4 is the `fast` preset (docs/accuracy.md, section 2).
     pub flow_interval: u32,
     /// [steps] [1, 1000]: steps between two updates of the pore network's geometry (walls follow
     /// the particles) and checks of the remesh criterion (5, 10 and 20 give the same pre-peak
     /// curves within 1 % on the 20 mm wet specimen, but at 20 the energy guard stops the stability
     /// map's case with residual_aperture = 1 mm: tests/stability.rs). A preset key: 10 in
-    /// `fast` and `standard`, 1 in `reference`. With 320 realizations of the 20 mm wet specimen,
-    /// 1 together with flow_interval 1 removes the standard setting's 1.55 % early strain at
-    /// peak (-0.14 +- 0.56 % of the reference) at about 2.4 times the run time; either alone removes
-    /// about half of it (docs/accuracy.md, section 2).
+    /// `fast` and `standard`, 1 in `reference`. Between 1 and 10, with the exchange every step,
+    /// no difference in f_c or the strain at peak that 320-640 realizations of the 20 mm wet
+    /// specimen resolve (docs/accuracy.md, section 2).
     pub remesh_check_interval: u32,
     /// [steps] >= 0: also rebuild the pore network every this many steps whatever the criterion
     /// says; 0 = only when the criterion asks. For tests and for the accuracy study.

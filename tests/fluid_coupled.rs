@@ -352,14 +352,16 @@ fn remesh_keeps_cell_pressures_continuous() {
     assert!((w1 - w0).abs() <= 1e-13 * w0 && (a1 - a0).abs() <= 1e-13 * a0.max(1e-30));
 }
 
-/// Issue 10, "no accuracy given away": the default pore-fluid numerics (flow solve every
-/// `flow_interval` = 2 steps, CG to 1e-10, geometry checked every 10 steps) against the
+/// Issue 10, "no accuracy given away": the default pore-fluid numerics (flow solve every step
+/// since 2026-12-24, every 2 steps before; CG to 1e-10, geometry checked every 10 steps) against the
 /// reference setting (flow solve every step, CG to 1e-12, geometry every step), same dt, on the
 /// calibrated 10 mm wet specimen at 100 1/s. Up to 70 % of the reference peak, the RMS
 /// difference of the stress curves stays within 1 % of the peak and that of the mean excess
-/// pore pressure within 2 % of its largest value. Measured: 0.08 % and 0.08 % (largest single
-/// row 0.86 % and 0.90 %; 0.21 % and 0.54 % before the fluid step's rework); flow_interval = 50
-/// gave 3.8 % and 6.6 % and failed. On the 20 mm and 50 mm specimens, with realizations, the same
+/// pore pressure within 2 % of its largest value. Measured with the exchange every step: 0.72 %
+/// and 1.24 % (largest single row 4.7 % and 9.7 %: a bond that breaks in one run before the
+/// other; this one run is one realization, see below); every 2 steps, before: 0.08 % and 0.08 %
+/// (largest row 0.86 % and 0.90 %), a run that stayed on the reference's branch longer; 0.21 %
+/// and 0.54 % before the fluid step's rework; flow_interval = 50 gave 3.8 % and 6.6 % and failed. On the 20 mm and 50 mm specimens, with realizations, the same
 /// comparison is in docs/accuracy.md, section 2 ("The fluid defaults against the reference
 /// setting"). RMS, not the
 /// largest row: the run is chaotic once bonds break (one flipped bit in one particle's x at

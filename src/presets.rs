@@ -107,7 +107,7 @@ pub const FAST: PresetValues = PresetValues {
 /// the strain at peak within -0.29 +- 0.39 % of the reference setting, the curves within 0.06
 /// (stress) and 0.19 % (pore pressure) RMS to the peak; every other step (flow_interval 2, the
 /// standard value until 2026-12-24) put the strain at peak 1.11 +- 0.37 % early, outside issue
-/// 10's 1 % bar, for about a fifth less wet run time. A geometry check every 10 steps and CG
+/// 10's 1 % bar, for a sixth to a quarter less wet run time. A geometry check every 10 steps and CG
 /// to 1e-10 move nothing that 640 runs resolve. Set `flow_interval = 2` to reproduce a wet run
 /// made with the earlier standard preset.
 pub const STANDARD: PresetValues = PresetValues {

@@ -610,7 +610,7 @@ pub struct Numerics {
     /// solve and transport) runs every `flow_interval` steps over the time since the last one.
     /// 1 (the standard preset) keeps f_c and the strain at peak within 0.3 % of the reference
     /// setting on the 20 mm wet specimen at 100 1/s; 2 puts the strain at peak 1.1 % early for
-    /// about a fifth less wet run time; 4 is the `fast` preset (docs/accuracy.md, section 2).
+    /// a sixth to a quarter less wet run time; 4 is the `fast` preset (docs/accuracy.md, section 2).
     pub flow_interval: u32,
     /// [steps] [1, 1000]: steps between two updates of the pore network's geometry (walls follow
     /// the particles) and checks of the remesh criterion (5, 10 and 20 give the same pre-peak

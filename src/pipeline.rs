@@ -255,6 +255,10 @@ impl Pipeline {
         self.scratch.adjacency_valid = false;
         self.scratch.bodies_valid = false;
         self.scratch.clumps = clumps::ClumpScratch::default();
+        // the fluid step's caches are keyed on the network's remesh count and sizes, which a
+        // replaced state can repeat with another network
+        self.scratch.fluid = StepScratch::default();
+        self.scratch.geometry = None;
     }
 
     /// Advances the state by one step. Returns a stop reason when a stop rule fired.

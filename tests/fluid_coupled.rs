@@ -80,6 +80,27 @@ fn sealed_coupled_run_conserves_mass_through_remeshes() {
     j.state.canonicalize().expect("finite");
 }
 
+/// `Pipeline::invalidate` (for a state replaced from outside) drops every cache, the fluid
+/// step's too, and the run goes on with the same bits: the scratch holds nothing a result
+/// depends on. A wet run invalidated every 37 steps, through remeshes, ends where one that
+/// never was does.
+#[test]
+fn invalidated_scratch_changes_no_wet_bits() {
+    let text = wet_text("boundary = \"sealed\"", "remesh_every = 50");
+    let run = |every: Option<u64>| {
+        let mut j = job(&text);
+        for k in 1..=240u64 {
+            j.pipeline.step(&mut j.state);
+            if every.is_some_and(|e| k % e == 0) {
+                j.pipeline.invalidate();
+            }
+        }
+        assert!(j.state.fluid.remeshes >= 4, "{} remeshes", j.state.fluid.remeshes);
+        mesofrac::state::hash::state_digest(&j.state)
+    };
+    assert_eq!(run(None), run(Some(37)));
+}
+
 #[test]
 fn remesh_at_every_step_stays_finite_and_conserves() {
     let text = wet_text("boundary = \"sealed\"", "remesh_every = 1\nflow_interval = 1\nremesh_check_interval = 1");

@@ -129,6 +129,20 @@ pub fn map<S: Split, R: Send>(par: bool, size: usize, data: S, f: impl Fn(usize,
     map_pieces(true, pieces, f)
 }
 
+/// `v` cut into `pieces` consecutive slices, piece k from `bound(k)` to `bound(k + 1)`
+/// (`bound(0)` = 0, `bound(pieces)` = v.len()): the pieces of [`map_pieces`] for chunks of
+/// uneven length.
+pub fn cut_at<T>(v: &mut [T], pieces: usize, bound: impl Fn(usize) -> usize) -> Vec<&mut [T]> {
+    let mut out = Vec::with_capacity(pieces);
+    let mut rest = v;
+    for k in 0..pieces {
+        let (head, tail) = rest.split_at_mut(bound(k + 1) - bound(k));
+        out.push(head);
+        rest = tail;
+    }
+    out
+}
+
 /// `f(k, pieces[k])` for every piece (cut by the caller, e.g. rows of uneven length), in
 /// parallel when `par`; the results in piece order.
 pub fn map_pieces<S: Send, R: Send>(par: bool, pieces: Vec<S>, f: impl Fn(usize, S) -> R + Sync) -> Vec<R> {

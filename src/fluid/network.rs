@@ -991,20 +991,15 @@ impl Shapes {
         let nt = net.tri_vertex.len();
         self.member.resize(nt, [[0.0; 2]; 3]);
         self.sweep.resize(net.sweep_item.len(), ([0.0; 2], 0.0));
-        // the chunks of triangles, each with the sweeps of its edges
-        let size = crate::chunks::FLUID;
-        let mut pieces: Vec<ShapeChunk> = Vec::with_capacity(nt.div_ceil(size));
-        let (mut member, mut sweep) = (&mut self.member[..], &mut self.sweep[..]);
-        let mut s0 = 0;
-        for t0 in (0..nt).step_by(size) {
-            let m = size.min(nt - t0);
-            let s1 = net.sweep_item.partition_point(|&it| (it as usize) < 3 * (t0 + m));
-            let (a, b) = std::mem::take(&mut member).split_at_mut(m);
-            let (c, d) = std::mem::take(&mut sweep).split_at_mut(s1 - s0);
-            pieces.push((a, c, &net.sweep_item[s0..s1]));
-            (member, sweep) = (b, d);
-            s0 = s1;
-        }
+        // the chunks of triangles, each with the sweeps of its edges (chunk k's first sweep is
+        // `first_sweep[k]`)
+        let (size, nc) = (crate::chunks::FLUID, nt.div_ceil(crate::chunks::FLUID));
+        let tri_at = |k: usize| (k * size).min(nt);
+        let first_sweep: Vec<usize> = (0..=nc).map(|k| net.sweep_item.partition_point(|&it| (it as usize) < 3 * tri_at(k))).collect();
+        let members = crate::chunks::cut_at(&mut self.member, nc, tri_at);
+        let sweeps = crate::chunks::cut_at(&mut self.sweep, nc, |k| first_sweep[k]);
+        let pieces: Vec<ShapeChunk> =
+            members.into_iter().zip(sweeps).enumerate().map(|(k, (m, s))| (m, s, &net.sweep_item[first_sweep[k]..first_sweep[k + 1]])).collect();
         let n = net.n_particles;
         let collapsed = crate::chunks::map_pieces(super::parallel(nt), pieces, |q, (member, sweep, items): ShapeChunk| {
             let _span = crate::spans::chunk("fluid_shapes", q);

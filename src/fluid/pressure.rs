@@ -635,9 +635,9 @@ pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System) 
     };
     let n_chunks = n.div_ceil(chunks::FLUID);
     let row_at = |k: usize| (k * chunks::FLUID).min(n);
-    let val_chunks = cut_at(&mut sys.vals, n_chunks, |k| st.m_start[row_at(k)] as usize);
-    let head_chunks = cut_at(&mut sys.padded.head, n_chunks, |k| row_at(k) * pw);
-    let tail_chunks = cut_at(&mut sys.padded.tail, n_chunks, |k| tail_at(row_at(k)));
+    let val_chunks = chunks::cut_at(&mut sys.vals, n_chunks, |k| st.m_start[row_at(k)] as usize);
+    let head_chunks = chunks::cut_at(&mut sys.padded.head, n_chunks, |k| row_at(k) * pw);
+    let tail_chunks = chunks::cut_at(&mut sys.padded.tail, n_chunks, |k| tail_at(row_at(k)));
     let pieces: Vec<_> = sys
         .diag
         .chunks_mut(chunks::FLUID)
@@ -648,19 +648,6 @@ pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System) 
         .map(|((((d, b), v), h), t)| (d, b, v, h, t))
         .collect();
     chunks::map_pieces(super::parallel(n), pieces, chunk);
-}
-
-/// `v` cut into `pieces` consecutive slices, piece k from `bound(k)` to `bound(k + 1)`
-/// (`bound(0)` = 0, `bound(pieces)` = v.len()).
-fn cut_at(v: &mut [f64], pieces: usize, bound: impl Fn(usize) -> usize) -> Vec<&mut [f64]> {
-    let mut out = Vec::with_capacity(pieces);
-    let mut rest = v;
-    for k in 0..pieces {
-        let (head, tail) = rest.split_at_mut(bound(k + 1) - bound(k));
-        out.push(head);
-        rest = tail;
-    }
-    out
 }
 
 /// A symmetric positive definite matrix in row form: A_ii = diag[i], A_ij = -vals[p] for the

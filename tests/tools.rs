@@ -97,12 +97,8 @@ fn reference_study_pools_the_realizations_of_another_study() {
     assert!(stderr(&o).contains("repeats the realization"), "{}", stderr(&o));
     assert!(!Path::new(&c).join("ref_0").join("summary.json").exists(), "a refused pool runs nothing");
     // a case of the same name with other keys does not pool
-    let other = [
-        vec![s, "--out", &d, "--realizations", "2", "--dt-safety", "0.299985", "--no-pictures", &exe, "--pool", &a],
-        vec!["--case", "ref=flow_interval=1", "--case", "default=flow_interval=4"],
-    ]
-    .concat();
-    let o = study(&other);
+    let other = ["--case", "ref=flow_interval=1", "--case", "default=flow_interval=4"];
+    let o = study(&[common(s, &exe, &other, &d), vec!["--dt-safety", "0.299985", "--pool", &a]].concat());
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("default_0.toml is not case default"), "{}", stderr(&o));
 }

@@ -57,6 +57,12 @@ def case_text(base, size, keys, dt_safety, pictures=True):
 NO_PICTURES = 'pictures = false'
 
 
+def case_texts(base, size, keys, dt_safety):
+    """The texts a finished run of this case may hold: made with or without pictures (results
+    do not depend on them; without, only when the scene leaves the key to the option)."""
+    return [case_text(base, size, keys, dt_safety, pictures=p) for p in (True, False) if p or not sets_pictures(base)]
+
+
 def sets_pictures(t):
     """The scene text sets the pictures key itself."""
     return re.search(r'(?m)^\s*pictures\s*=', t) is not None
@@ -124,9 +130,7 @@ def main():
             dts = a.dt_safety * (1 - j * a.step)
             text = case_text(base, a.size, keys, dts, pictures=not a.no_pictures)
             if os.path.exists(run + '.toml'):
-                # the same case made with or without pictures (results do not depend on them)
-                same = [case_text(base, a.size, keys, dts, pictures=p) for p in (True, False) if p or not sets_pictures(base)]
-                if open(run + '.toml').read() not in same:
+                if open(run + '.toml').read() not in case_texts(base, a.size, keys, dts):
                     bad(f'{run}.toml holds another setting; use another --out')
             else:
                 # an existing case file stays as it was (it says how its run was made)
@@ -144,8 +148,7 @@ def main():
                 text = open(run + '.toml').read()
                 m = re.search(r'(?m)^dt_safety = (.*)$', text)
                 dts = float(m.group(1)) if m else None
-                same = dts is not None and text in [case_text(base, a.size, keys, dts, pictures=p) for p in (True, False) if p or not sets_pictures(base)]
-                if not same:
+                if dts is None or text not in case_texts(base, a.size, keys, dts):
                     bad(f'--pool {d}: {run}.toml is not case {name} of this scene and size')
                 if (name, dts) in steps_seen:
                     bad(f'--pool {d}: {run} repeats the realization with dt_safety {dts!r}; pool studies made with another --dt-safety')

@@ -81,14 +81,15 @@ pub struct TransportWork {
     carried: Vec<f64>,
     /// New masses of the explicit update.
     next: Vec<f64>,
-    /// Per cell [p, m, V_eff] of the explicit update.
-    record: Vec<[f64; 3]>,
+    /// Per cell [p, m / (mu V_eff)] of the explicit update.
+    record: Vec<[f64; 2]>,
 }
 
 /// Explicit upwind update of one phase if no cell would lose more than EXPLICIT_LIMIT of it
 /// (see the module header); returns the mass that entered from fixed cells, or None (then use
-/// the implicit sweep). `rec` is scratch: per cell [p, m, V_eff] side by side, so that a
-/// channel's other cell is one load (the arithmetic is that of the three arrays).
+/// the implicit sweep). `rec` is scratch: per cell [p, m / (mu V_eff)] side by side, so that a
+/// channel's other cell is one load, and each cell's division is made once rather than once
+/// per channel side.
 #[allow(clippy::too_many_arguments)]
 fn explicit(
     net: &Network,
@@ -101,18 +102,19 @@ fn explicit(
     mu: f64,
     h: f64,
     next: &mut Vec<f64>,
-    rec: &mut Vec<[f64; 3]>,
+    rec: &mut Vec<[f64; 2]>,
 ) -> Option<f64> {
     let nc = net.n_cells();
     let ms: &[f64] = m;
-    super::map_into("fluid_transport_records", rec, nc, |c| [p[c], ms[c], v_eff[c]]);
-    let rec: &[[f64; 3]] = rec;
-    let flux = |k: usize, a: [f64; 3], b: [f64; 3]| -> f64 {
-        // mass carried from a to b over h (negative when b is upwind); the upwind cell is a
-        // select, not a branch (a coin toss per channel); on a tie dp = 0 makes it +-0
+    super::map_into("fluid_transport_records", rec, nc, |c| [p[c], ms[c] / (mu * v_eff[c])]);
+    let rec: &[[f64; 2]] = rec;
+    let flux = |k: usize, a: [f64; 2], b: [f64; 2]| -> f64 {
+        // mass carried from a to b over h (negative when b is upwind): h g dp m_up / (mu V_up);
+        // the upwind cell is a select, not a branch (a coin toss per channel); on a tie dp = 0
+        // makes it +-0
         let dp = a[0] - b[0];
-        let (m_up, v_up) = if dp > 0.0 { (a[1], a[2]) } else { (b[1], b[2]) };
-        h * g[k] * dp * m_up / (mu * v_up)
+        let r_up = if dp > 0.0 { a[1] } else { b[1] };
+        h * g[k] * dp * r_up
     };
     // One pass over each cell's channels gives both its loss fraction h sum_out g dp / (mu V)
     // (0 for a fixed or empty cell) and its new mass m - sum of its fluxes; the new masses are
@@ -122,7 +124,7 @@ fn explicit(
             return (0.0, ms[c]);
         }
         let rc = rec[c];
-        let (mut out, mut s) = (0.0, rc[1]);
+        let (mut out, mut s) = (0.0, ms[c]);
         for (k, o) in cells.of_cell(c) {
             let ro = rec[o];
             // a select, not a branch: which side is upwind is a coin toss per channel; adding
@@ -131,7 +133,7 @@ fn explicit(
             out += if rc[0] > ro[0] { q } else { 0.0 };
             s -= flux(k, rc, ro);
         }
-        (if rc[1] <= 0.0 { 0.0 } else { h * out / (mu * rc[2]) }, s)
+        (if ms[c] <= 0.0 { 0.0 } else { h * out / (mu * v_eff[c]) }, s)
     };
     next.resize(nc, 0.0);
     // max is exact and order independent. The first cell over the limit decides (the

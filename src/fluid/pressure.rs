@@ -564,6 +564,7 @@ impl Structure {
 pub struct System {
     pub diag: Vec<f64>,
     pub b: Vec<f64>,
+    /// The off-diagonal values in CSR order (empty when `assemble` left them out).
     pub vals: Vec<f64>,
     /// `vals` again in the layout of `Structure::padded` (empty without one).
     pub padded: PaddedValues,
@@ -576,12 +577,18 @@ pub struct System {
 /// in channel order (diagonal, right-hand side, and the off-diagonal entries of unknown
 /// neighbours in pattern order). A neighbour's mobility and pressure sit side by side in
 /// `coef`, one cache line for the two.
+///
+/// With `csr` false and a padded layout, the CSR values (`sys.vals`) are not written (they are
+/// left empty: the CG products read the padded layout, and [`SpdSolver::solve_rows`] makes
+/// them from it only if a solve falls back to Cholesky); a store per entry and a pass over
+/// memory saved in every exchange of the merged-cell model.
 #[inline(never)]
-pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System) {
+pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System, csr: bool) {
     let n = st.rows.len();
+    let csr = csr || st.padded.is_none();
     sys.diag.resize(n, 0.0);
     sys.b.resize(n, 0.0);
-    sys.vals.resize(st.m_col.len(), 0.0);
+    sys.vals.resize(if csr { st.m_col.len() } else { 0 }, 0.0);
     // pw = 0: no padded layout
     let (pw, ts): (usize, &[u32]) = st.padded.as_ref().map_or((0, &[]), |p| (p.width, &p.tail_start[..]));
     sys.padded.head.resize(n * pw, 0.0);
@@ -606,7 +613,9 @@ pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System) 
             d += t;
             b -= t * (pc - po);
             if unknown {
-                vals[q] = t;
+                if csr {
+                    vals[q] = t;
+                }
                 if pw > 0 {
                     if q < pw {
                         head[q] = t;
@@ -628,14 +637,14 @@ pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System) 
         let head = &mut head[..m * pw];
         for q in 0..m {
             let i = r0 + q;
-            let (s, e) = (st.m_start[i] as usize - base, st.m_start[i + 1] as usize - base);
+            let (s, e) = if csr { (st.m_start[i] as usize - base, st.m_start[i + 1] as usize - base) } else { (0, 0) };
             let (t0, t1) = (tail_at(i) - tbase, tail_at(i + 1) - tbase);
             (d[q], b[q]) = row(i, &mut vals[s..e], &mut head[q * pw..(q + 1) * pw], &mut tail[t0..t1]);
         }
     };
     let n_chunks = n.div_ceil(chunks::FLUID);
     let row_at = |k: usize| (k * chunks::FLUID).min(n);
-    let val_chunks = chunks::cut_at(&mut sys.vals, n_chunks, |k| st.m_start[row_at(k)] as usize);
+    let val_chunks = chunks::cut_at(&mut sys.vals, n_chunks, |k| if csr { st.m_start[row_at(k)] as usize } else { 0 });
     let head_chunks = chunks::cut_at(&mut sys.padded.head, n_chunks, |k| row_at(k) * pw);
     let tail_chunks = chunks::cut_at(&mut sys.padded.tail, n_chunks, |k| tail_at(row_at(k)));
     let pieces: Vec<_> = sys
@@ -710,17 +719,27 @@ impl SpdSolver {
 
     /// Solve A x = b (see `SpdRows`); `x` holds the start vector on entry (CG) and the
     /// solution on exit.
+    /// `a.vals` may be empty when `a.padded` holds the values and `a.blocks` is empty (see
+    /// [`assemble`]): the CSR values are then made from the padded layout for a Cholesky solve.
     pub fn solve_rows(&mut self, a: SpdRows, b: &[f64], x: &mut [f64], method: LinearSolver) -> SolveInfo {
         let n = a.diag.len();
-        assert!(b.len() == n && x.len() == n && a.start.len() == n + 1 && a.col.len() == a.vals.len());
+        let no_csr = a.vals.is_empty() && !a.col.is_empty();
+        assert!(b.len() == n && x.len() == n && a.start.len() == n + 1 && (a.col.len() == a.vals.len() || no_csr));
+        // the block factors read the CSR values
+        assert!(!no_csr || (a.padded.is_some() && a.blocks.is_none_or(|bk| bk.is_empty())), "CSR values left out without a padded layout, or with blocks");
         if n == 0 {
             return SolveInfo::default();
         }
         match method {
-            LinearSolver::Cholesky => self.solve_chol(a, b, x),
+            LinearSolver::Cholesky => {
+                let mut owned = Vec::new();
+                self.solve_chol(with_csr(a, &mut owned), b, x)
+            }
             LinearSolver::Cg { tol, max_iter } => {
                 let info = self.solve_cg(a, b, x, tol, max_iter);
                 if info.residual > tol {
+                    let mut owned = Vec::new();
+                    let a = with_csr(a, &mut owned);
                     let mut i2 = self.solve_chol(a, b, x);
                     i2.iterations = info.iterations;
                     i2.residual = info.residual;
@@ -972,6 +991,31 @@ impl PaddedValues {
 pub struct Padded<'a> {
     pub pattern: &'a PaddedPattern,
     pub values: &'a PaddedValues,
+}
+
+/// `a` with its CSR values, made from its padded layout into `owned` if `a` left them out.
+fn with_csr<'a>(a: SpdRows<'a>, owned: &'a mut Vec<f64>) -> SpdRows<'a> {
+    if a.vals.is_empty() && !a.col.is_empty() {
+        *owned = a.padded.expect("CSR values left out without a padded layout").csr_values(a.start);
+        SpdRows { vals: owned, ..a }
+    } else {
+        a
+    }
+}
+
+impl Padded<'_> {
+    /// The values in CSR order for the row starts `start` of the pattern (each row's head
+    /// slots up to its length, then its tail).
+    fn csr_values(&self, start: &[u32]) -> Vec<f64> {
+        let (pt, w) = (self.pattern, self.pattern.width);
+        let mut v = Vec::with_capacity(start[start.len() - 1] as usize);
+        for r in 0..start.len() - 1 {
+            let len = (start[r + 1] - start[r]) as usize;
+            v.extend_from_slice(&self.values.head[r * w..r * w + len.min(w)]);
+            v.extend_from_slice(&self.values.tail[pt.tail_start[r] as usize..pt.tail_start[r + 1] as usize]);
+        }
+        v
+    }
 }
 
 /// sum_i a_i b_i in index order.
@@ -1455,6 +1499,25 @@ mod tests {
             xs.push(x);
         }
         assert!(xs[0].iter().zip(&xs[1]).all(|(a, b)| a.to_bits() == b.to_bits()));
+        // with the CSR values left out (as `assemble` leaves them for CG): the same CG bits,
+        // and a Cholesky solve, direct or as the fallback of a CG that cannot reach its
+        // tolerance in 2 iterations, gets them back from the padded layout: the bits of the
+        // solve with them
+        let padded = Some(Padded { pattern: &pattern, values: &values });
+        assert_eq!(Padded { pattern: &pattern, values: &values }.csr_values(&s2), v2);
+        let solve = |vals: &[f64], method| {
+            let mut x = vec![0.0; n];
+            let info = SpdSolver::new().solve_rows(SpdRows { start: &s2, col: &c2, vals, diag: &d2, blocks: None, padded }, &b2, &mut x, method);
+            (x.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), info.fallback)
+        };
+        assert_eq!(solve(&[], method), solve(&v2, method));
+        assert_eq!(xs[1].iter().map(|v| v.to_bits()).collect::<Vec<_>>(), solve(&[], method).0);
+        let short = LinearSolver::Cg { tol: 1e-12, max_iter: 2 };
+        for m in [LinearSolver::Cholesky, short] {
+            let (with, without) = (solve(&v2, m), solve(&[], m));
+            assert_eq!(with, without, "{m:?}");
+            assert_eq!(with.1, m == short, "{m:?} falls back");
+        }
     }
 
     #[test]

@@ -108,8 +108,9 @@ pub const FAST: PresetValues = PresetValues {
 /// (stress) and 0.19 % (pore pressure) RMS to the peak; every other step (flow_interval 2, the
 /// standard value until 2026-12-24) put the strain at peak 1.11 +- 0.37 % early, outside issue
 /// 10's 1 % bar, for a sixth to a quarter less wet run time. A geometry check every 10 steps and CG
-/// to 1e-10 move nothing that 640 runs resolve. Set `flow_interval = 2` to reproduce a wet run
-/// made with the earlier standard preset.
+/// to 1e-10 move nothing that 640 runs resolve (CG to 1e-8 moves the strain at peak by +0.8 +-
+/// 0.4 %, so the tolerance stays). `flow_interval = 2` gives the earlier standard preset's
+/// numerics (its wet bits up to 367b9e2; the transport rounds differently since).
 pub const STANDARD: PresetValues = PresetValues {
     dt_safety: 0.3,
     flow_interval: 1,

@@ -578,14 +578,14 @@ pub struct System {
 /// neighbours in pattern order). A neighbour's mobility and pressure sit side by side in
 /// `coef`, one cache line for the two.
 ///
-/// With `csr` false and a padded layout, the CSR values (`sys.vals`) are not written (they are
-/// left empty: the CG products read the padded layout, and [`SpdSolver::solve_rows`] makes
-/// them from it only if a solve falls back to Cholesky); a store per entry and a pass over
+/// For a CG solve with a padded layout and no blocks, the CSR values (`sys.vals`) are not
+/// written (`reads_csr`: they are left empty, and [`SpdSolver::solve_rows`] makes them from the
+/// padded layout only if the solve falls back to Cholesky); a store per entry and a pass over
 /// memory saved in every exchange of the merged-cell model.
 #[inline(never)]
-pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System, csr: bool) {
+pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System, solver: LinearSolver) {
     let n = st.rows.len();
-    let csr = csr || st.padded.is_none();
+    let csr = reads_csr(st, solver);
     sys.diag.resize(n, 0.0);
     sys.b.resize(n, 0.0);
     sys.vals.resize(if csr { st.m_col.len() } else { 0 }, 0.0);
@@ -659,6 +659,12 @@ pub fn assemble(g: &[f64], st: &Structure, coef: &[[f64; 3]], sys: &mut System, 
     chunks::map_pieces(super::parallel(n), pieces, chunk);
 }
 
+/// Whether a solve of `solver` on the system of `st` reads its CSR values: Cholesky does, and
+/// so do the CG's block factors and its products without a padded layout.
+fn reads_csr(st: &Structure, solver: LinearSolver) -> bool {
+    !matches!(solver, LinearSolver::Cg { .. }) || !st.blocks.is_empty() || st.padded.is_none()
+}
+
 /// A symmetric positive definite matrix in row form: A_ii = diag[i], A_ij = -vals[p] for the
 /// entries p = start[i]..start[i + 1] with col[p] = j (both (i, j) and (j, i) are listed).
 #[derive(Clone, Copy)]
@@ -672,6 +678,13 @@ pub struct SpdRows<'a> {
     /// The off-diagonal entries again in the padded layout of the CG products (None: the
     /// products run over the CSR rows, with the same bits).
     pub padded: Option<Padded<'a>>,
+}
+
+impl SpdRows<'_> {
+    /// The CSR values were left out (`assemble` for CG; the padded layout holds them).
+    fn csr_left_out(&self) -> bool {
+        self.vals.is_empty() && !self.col.is_empty()
+    }
 }
 
 /// What a solve did.
@@ -723,7 +736,7 @@ impl SpdSolver {
     /// [`assemble`]): the CSR values are then made from the padded layout for a Cholesky solve.
     pub fn solve_rows(&mut self, a: SpdRows, b: &[f64], x: &mut [f64], method: LinearSolver) -> SolveInfo {
         let n = a.diag.len();
-        let no_csr = a.vals.is_empty() && !a.col.is_empty();
+        let no_csr = a.csr_left_out();
         assert!(b.len() == n && x.len() == n && a.start.len() == n + 1 && (a.col.len() == a.vals.len() || no_csr));
         // the block factors read the CSR values
         assert!(!no_csr || (a.padded.is_some() && a.blocks.is_none_or(|bk| bk.is_empty())), "CSR values left out without a padded layout, or with blocks");
@@ -995,7 +1008,7 @@ pub struct Padded<'a> {
 
 /// `a` with its CSR values, made from its padded layout into `owned` if `a` left them out.
 fn with_csr<'a>(a: SpdRows<'a>, owned: &'a mut Vec<f64>) -> SpdRows<'a> {
-    if a.vals.is_empty() && !a.col.is_empty() {
+    if a.csr_left_out() {
         *owned = a.padded.expect("CSR values left out without a padded layout").csr_values(a.start);
         SpdRows { vals: owned, ..a }
     } else {

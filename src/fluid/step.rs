@@ -238,9 +238,7 @@ impl FluidState {
         }
         let g: &[f64] = if fp.channel_loss > 0.0 { &w.g_eff } else { &net.channel_conductance };
         let st = &w.structure;
-        // the CSR values only where a solve reads them: Cholesky, the block factors
-        let csr = !matches!(fp.solver, pressure::LinearSolver::Cg { .. }) || !st.blocks.is_empty();
-        pressure::assemble(g, st, &w.coef, &mut w.system, csr);
+        pressure::assemble(g, st, &w.coef, &mut w.system, fp.solver);
         let dw = &self.dp_warm;
         super::map_into("cg_start", &mut w.x, st.rows.len(), |i| dw[st.rows[i] as usize]);
         let sys = &w.system;

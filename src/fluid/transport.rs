@@ -108,61 +108,30 @@ fn explicit(
     let ms: &[f64] = m;
     super::map_into("fluid_transport_records", rec, nc, |c| [p[c], ms[c] / (mu * v_eff[c])]);
     let rec: &[[f64; 2]] = rec;
-    let flux = |k: usize, a: [f64; 2], b: [f64; 2]| -> f64 {
-        // mass carried from a to b over h (negative when b is upwind): h g dp m_up / (mu V_up);
-        // the upwind cell is a select, not a branch (a coin toss per channel); on a tie dp = 0
-        // makes it +-0
-        let dp = a[0] - b[0];
-        let r_up = if dp > 0.0 { a[1] } else { b[1] };
-        h * g[k] * dp * r_up
-    };
-    // One pass over each cell's channels gives both its loss fraction h sum_out g dp / (mu V)
-    // (0 for a fixed or empty cell) and its new mass m - sum of its fluxes; the new masses are
-    // kept only when no cell loses more than the limit.
-    let cell = |c: usize| -> (f64, f64) {
-        if fixed.is_fixed(c) {
-            return (0.0, ms[c]);
-        }
-        let rc = rec[c];
-        let (mut out, mut s) = (0.0, ms[c]);
-        for (k, o) in cells.of_cell(c) {
-            let ro = rec[o];
-            // a select, not a branch: which side is upwind is a coin toss per channel; adding
-            // +0.0 to a sum of non-negative terms leaves it unchanged
-            let q = g[k] * (rc[0] - ro[0]);
-            out += if rc[0] > ro[0] { q } else { 0.0 };
-            s -= flux(k, rc, ro);
-        }
-        (if ms[c] <= 0.0 { 0.0 } else { h * out / (mu * v_eff[c]) }, s)
-    };
+    let x = Explicit { g, cells, rec, ms, v_eff, fixed, mu, h };
     next.resize(nc, 0.0);
     // max is exact and order independent. The first cell over the limit decides (the
     // implicit sweep then runs, and these masses are dropped): its chunk stops there and the
     // chunks not yet started skip, which changes nothing but the time (with triangle cells a
     // third of the exchanges go implicit).
     let over = std::sync::atomic::AtomicBool::new(false);
+    let width = cells.padded.as_ref().map_or(0, |p| p.width);
     let worst = chunks::map(super::parallel(nc), chunks::FLUID, &mut next[..], |q, out| {
         let _span = crate::spans::chunk("fluid_transport", q);
         if over.load(std::sync::atomic::Ordering::Relaxed) {
             return f64::INFINITY;
         }
-        let mut w = 0.0f64;
-        for (e, o) in out.iter_mut().enumerate() {
-            let (loss, s) = cell(q * chunks::FLUID + e);
-            if loss > EXPLICIT_LIMIT {
-                over.store(true, std::sync::atomic::Ordering::Relaxed);
-                return loss;
-            }
-            *o = s;
-            w = chunks::running_max(w, loss);
+        match width {
+            0 => explicit_cells::<0>(&x, q * chunks::FLUID, out, &over),
+            w => crate::padded_dispatch!(w, explicit_cells(&x, q * chunks::FLUID, out, &over)),
         }
-        w
     })
     .into_iter()
     .fold(0.0, f64::max);
     if !(worst <= EXPLICIT_LIMIT) {
         return None;
     }
+    let flux = |k, a, b| x.flux(k, a, b);
     // what the fixed cells gave (their content does not change)
     let mut inflow = 0.0;
     for &c in fixed.list() {
@@ -173,6 +142,94 @@ fn explicit(
     }
     std::mem::swap(m, next);
     Some(inflow)
+}
+
+/// What the explicit update of one cell reads (see [`explicit`]).
+struct Explicit<'a> {
+    g: &'a [f64],
+    cells: &'a CellChannels,
+    rec: &'a [[f64; 2]],
+    ms: &'a [f64],
+    v_eff: &'a [f64],
+    fixed: &'a FixedCells,
+    mu: f64,
+    h: f64,
+}
+
+impl Explicit<'_> {
+    /// The mass carried from a to b over h by channel k (negative when b is upwind):
+    /// h g dp m_up / (mu V_up). The upwind cell is a select, not a branch (a coin toss per
+    /// channel); on a tie dp = 0 makes it +-0.
+    #[inline(always)]
+    fn flux(&self, k: usize, a: [f64; 2], b: [f64; 2]) -> f64 {
+        let dp = a[0] - b[0];
+        let r_up = if dp > 0.0 { a[1] } else { b[1] };
+        self.h * self.g[k] * dp * r_up
+    }
+
+    /// Channel k to cell o of a cell with record `rc`: adds its outflow g dp to `out` and
+    /// takes its flux from `s`. A select, not a branch: which side is upwind is a coin toss
+    /// per channel; adding +0.0 to a sum of non-negative terms leaves it unchanged.
+    #[inline(always)]
+    fn side(&self, k: usize, o: usize, rc: [f64; 2], out: &mut f64, s: &mut f64) {
+        let ro = self.rec[o];
+        let q = self.g[k] * (rc[0] - ro[0]);
+        *out += if rc[0] > ro[0] { q } else { 0.0 };
+        *s -= self.flux(k, rc, ro);
+    }
+
+    /// Cell c's loss fraction h sum_out g dp / (mu V) (0 for a fixed or empty cell) and its
+    /// new mass m - sum of its fluxes, its channels in channel order: over the CSR rows for
+    /// `W` = 0, else over the `W` slots of the padded layout and its tail. A pad joins the
+    /// cell to itself: its q is g (+0.0) = +0.0 and adds 0.0 to `out`, and its flux is h g
+    /// (+0.0) r_c = +0.0 (r_c = m_c / (mu V) >= +0.0: masses are never -0.0, they start at
+    /// +0.0 or above and sums and quotients of such values stay so), and s - (+0.0) == s:
+    /// the same bits as the CSR loop, without its mispredicted exit per cell.
+    #[inline(always)]
+    fn cell<const W: usize>(&self, c: usize) -> (f64, f64) {
+        let ms = self.ms;
+        if self.fixed.is_fixed(c) {
+            return (0.0, ms[c]);
+        }
+        let rc = self.rec[c];
+        let (mut out, mut s) = (0.0, ms[c]);
+        match (W, &self.cells.padded) {
+            (1.., Some(p)) => {
+                for &[k, o] in p.head_of::<W>(c) {
+                    self.side(k as usize, o as usize, rc, &mut out, &mut s);
+                }
+                let t = p.tail_of(c);
+                if !t.is_empty() {
+                    for &[k, o] in t {
+                        self.side(k as usize, o as usize, rc, &mut out, &mut s);
+                    }
+                }
+            }
+            _ => {
+                for (k, o) in self.cells.of_cell(c) {
+                    self.side(k, o, rc, &mut out, &mut s);
+                }
+            }
+        }
+        (if ms[c] <= 0.0 { 0.0 } else { self.h * out / (self.mu * self.v_eff[c]) }, s)
+    }
+}
+
+/// The explicit update of the cells `first..first + out.len()` into `out` (see
+/// [`Explicit::cell`] for `W`); returns their largest loss fraction, or the first one over
+/// `EXPLICIT_LIMIT` (setting `over`).
+fn explicit_cells<const W: usize>(x: &Explicit, first: usize, out: &mut [f64], over: &std::sync::atomic::AtomicBool) -> f64 {
+    let mut w = 0.0f64;
+    for (e, o) in out.iter_mut().enumerate() {
+        let (loss, s) = x.cell::<W>(first + e);
+        if loss > EXPLICIT_LIMIT {
+            over.store(true, std::sync::atomic::Ordering::Relaxed);
+            return loss;
+        }
+        *o = s;
+        w = chunks::running_max(w, loss);
+    }
+    w
 }
 
 /// Fills `w.flow` and the in/out lists for the pressures `p`; returns whether anything flows.
@@ -395,6 +452,46 @@ mod tests {
         advect(&net, &net.channel_conductance, &cells, &pr, &v, &fixed, &mut [&mut water], &[mu], 1e6 * h, &mut w);
         assert!(water.iter().all(|&m| m >= 0.0));
         assert!((water.iter().sum::<f64>() - total0).abs() < 1e-15 * total0);
+    }
+
+    #[test]
+    fn padded_cells_give_the_bits_of_the_csr_rows() {
+        // 2000 cells joined at random to 1-3 later cells each: channel counts of 1-11 or so,
+        // so the padded layout is made and some cells reach its tail
+        let nc = 2000;
+        let mut rng = Rng(5);
+        let mut net = Network { cell_volume: (0..nc).map(|_| 1e-9 * (0.5 + rng.f64())).collect(), ..Default::default() };
+        for a in 0..nc {
+            for _ in 0..1 + (rng.f64() * 3.0) as usize {
+                let b = (a + 1 + (rng.f64() * 40.0) as usize) % nc;
+                net.channel_cells.push([a as u32, b as u32]);
+            }
+        }
+        net.channel_conductance = (0..net.n_channels()).map(|_| 1e-18 * rng.f64()).collect();
+        let cells = CellChannels::of(&net);
+        let pad = cells.padded.as_ref().expect("a padded layout");
+        let short = (0..nc).filter(|&c| ((cells.start[c + 1] - cells.start[c]) as usize) < pad.width).count();
+        assert!(!pad.tail.is_empty() && short > nc / 10, "width {}, {} in the tail, {short} of {nc} cells short", pad.width, pad.tail.len());
+        let plain = CellChannels { padded: None, ..cells.clone() };
+        // pressures at random with ties, masses at random with empty cells, a few fixed cells
+        let p: Vec<f64> = (0..nc).map(|_| if rng.f64() < 0.2 { 1e5 } else { 1e5 + 1e5 * rng.f64() }).collect();
+        let v = net.cell_volume.clone();
+        let m0: Vec<f64> = v.iter().map(|&v| if rng.f64() < 0.2 { 0.0 } else { 1000.0 * v * rng.f64() }).collect();
+        let fixed = FixedCells::from_flags((0..nc).map(|c| c % 97 == 3).collect());
+        let g = &net.channel_conductance;
+        let run = |cc: &CellChannels, h: f64| {
+            let mut m = m0.clone();
+            let q = explicit(&net, g, cc, &p, &v, &fixed, &mut m, 1e-3, h, &mut Vec::new(), &mut Vec::new());
+            (q.map(f64::to_bits), m.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+        };
+        // a step the explicit update takes, and one it refuses
+        let h = 1e-9;
+        let (q, m) = run(&cells, h);
+        assert!(q.is_some(), "explicit at h = {h}");
+        let moved = m.iter().zip(&m0).filter(|&(&a, &b)| a != b.to_bits()).count();
+        assert!(moved > nc / 2, "{moved} of {nc} cells changed");
+        assert_eq!((q, m), run(&plain, h));
+        assert!(run(&cells, 1e3).0.is_none() && run(&plain, 1e3).0.is_none());
     }
 
     #[test]

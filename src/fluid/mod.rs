@@ -98,22 +98,23 @@ pub(crate) fn parallel(n: usize) -> bool {
     n >= PAR_MIN && rayon::current_num_threads() > 1
 }
 
-/// `(a[i], b[i]) = f(i)` for i in 0..n: [`map_into`] for two outputs made in one pass (each
-/// vector resized to n, its allocation reused), in fixed chunks, in parallel when
+/// `(a[i], b[i]) = f(i, b[i])` for i in 0..n: [`map_into`] for two outputs made in one pass,
+/// the second from its own old value (each vector resized to n, its allocation reused; an
+/// item past the old length starts at its default), in fixed chunks, in parallel when
 /// `parallel(n)`, each chunk marked `name` in a profile (`crate::spans`). Each item is
 /// computed alone, so the results do not depend on it.
 pub(crate) fn map_pair_into<A, B, F>(name: &'static str, a: &mut Vec<A>, b: &mut Vec<B>, n: usize, f: F)
 where
     A: Send + Clone + Default,
     B: Send + Clone + Default,
-    F: Fn(usize) -> (A, B) + Sync,
+    F: Fn(usize, &B) -> (A, B) + Sync,
 {
     a.resize(n, A::default());
     b.resize(n, B::default());
     crate::chunks::map(parallel(n), crate::chunks::FLUID, (&mut a[..], &mut b[..]), |k, (ac, bc)| {
         let _span = crate::spans::chunk(name, k);
         for (i, (x, y)) in ac.iter_mut().zip(bc.iter_mut()).enumerate() {
-            (*x, *y) = f(k * crate::chunks::FLUID + i);
+            (*x, *y) = f(k * crate::chunks::FLUID + i, y);
         }
     });
 }

@@ -52,8 +52,10 @@ pub struct FluidState {
     pub volume: Vec<f64>,
     /// Volume floor per cell (m^3).
     pub volume_floor: Vec<f64>,
-    /// Last pressure increment per cell (Pa): the CG start vector.
-    pub dp_warm: Vec<f64>,
+    /// Per cell, the pressure increments of the last two exchanges (Pa), [last, the one
+    /// before]: the CG starts from their linear extrapolation, 2 last - before
+    /// (`fluid::step`). Zero after a remesh and at the start.
+    pub dp_warm: Vec<[f64; 2]>,
     /// Broken-bond level when the network was built.
     pub broken_ref: u64,
     /// Net water / air mass that entered through drained cells (kg, cumulative).
@@ -102,7 +104,7 @@ impl FluidState {
             air_mass,
             pressure: vec![e.p0; nc],
             cavitated: vec![0; nc],
-            dp_warm: vec![0.0; nc],
+            dp_warm: vec![[0.0; 2]; nc],
             broken_ref: broken,
             ..Default::default()
         }
@@ -224,7 +226,7 @@ impl FluidState {
         }
         self.volume_floor = floors(&new, fp.volume_floor);
         self.network = new;
-        self.dp_warm = vec![0.0; nc];
+        self.dp_warm = vec![[0.0; 2]; nc];
         self.broken_ref = broken_now;
         self.remeshes += 1;
         // every cell's pressure comes from the closure below (a reservoir's is p0); the

@@ -23,7 +23,7 @@ pub use particles::{NO_CLUMP, Particles, Phase};
 pub use plates::Plates;
 
 /// Layout tag of the archived state; bump whenever a field is added, removed or reordered.
-pub const LAYOUT_VERSION: u32 = 4;
+pub const LAYOUT_VERSION: u32 = 5;
 
 /// Step counters and run-level scalars.
 #[derive(rkyv::Archive, rkyv::Serialize, rkyv::Deserialize, Clone, Debug, Default, PartialEq)]
@@ -305,7 +305,7 @@ impl State {
         f("fluid.cavitated", U32(&mut fl.cavitated));
         f("fluid.volume", F64(&mut fl.volume));
         f("fluid.volume_floor", F64(&mut fl.volume_floor));
-        f("fluid.dp_warm", F64(&mut fl.dp_warm));
+        f("fluid.dp_warm", F64(fl.dp_warm.as_flattened_mut()));
         f("fluid.boundary_water_in", F64(std::slice::from_mut(&mut fl.boundary_water_in)));
         f("fluid.boundary_air_in", F64(std::slice::from_mut(&mut fl.boundary_air_in)));
         f("fluid.time", F64(std::slice::from_mut(&mut fl.time)));

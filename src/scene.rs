@@ -598,8 +598,9 @@ pub struct Numerics {
     /// [-] (0, 2]: Verlet skin of the contact candidate list, a fraction of radius_min.
     pub verlet_skin: f64,
     /// [-] the pore-pressure solver: `cg` (conjugate gradients, block-Jacobi preconditioned over
-    /// the triangle cells of one pore and Jacobi elsewhere, warm-started, in fixed-order
-    /// arithmetic, so wet runs give the same bits on any thread count and any x86-64 CPU) or
+    /// the triangle cells of one pore and Jacobi elsewhere, started from the last two pressure
+    /// increments extrapolated, in fixed-order arithmetic, so wet runs give the same bits on any
+    /// thread count and any x86-64 CPU) or
     /// `cholesky` (faer's sparse direct solver; it picks SIMD kernels by CPU features at run time,
     /// so its runs are tied to the machine type, recorded in replay/run.json).
     pub pressure_solver: PressureSolver,

@@ -19,7 +19,8 @@
 //!   polygon clipping), masses and volumes moved together so cell pressures stay continuous.
 //! - `eos`: water / air equations of state and the per-cell pressure closure.
 //! - `pressure`: the pressure system assembled in CSR row order, `SpdSolver` (CG with Jacobi
-//!   or block-Jacobi preconditioning, warm start, fixed-chunk reductions; or faer's sparse
+//!   or block-Jacobi preconditioning, warm start (the last two increments extrapolated),
+//!   fixed-chunk reductions; or faer's sparse
 //!   Cholesky with symbolic reuse, sequential, as an explicit option).
 //! - `transport`: upwind phase transport, explicit when no cell loses more than half a phase,
 //!   else one implicit sweep in upwind (Kahn) order.
@@ -64,7 +65,7 @@
 //!   the Cholesky option runs faer with `Par::Seq` and is recorded in run.json
 //!   (`pressure_solver`, `tied_to_cpu_type`). No platform sin/cos/atan2 (`geom` calls `libm`); no mul_add.
 //! - `FluidState` (rkyv) holds everything fluid that influences the next step, including the CG
-//!   warm start; `StepScratch` and `SpdSolver` are caches (results do not depend on them).
+//!   warm start (the last two pressure increments); `StepScratch` and `SpdSolver` are caches (results do not depend on them).
 //! - Mesh and flow states are tested bit-identical with 1 and 3 thread pools.
 pub mod capillary;
 pub mod eos;

@@ -445,6 +445,34 @@ mod tests {
     }
 
     #[test]
+    fn the_cg_starts_from_the_last_two_increments_extrapolated() {
+        // walls moving at constant speeds drive a smooth pressure history: from 2 x_n - x_(n-1)
+        // the CG needs fewer iterations than from x_n alone (made here by setting the older
+        // increment to the last one after every step, so that 2 x_n - x_n = x_n)
+        let iterations = |last_only: bool| {
+            let p = hex_packing(4e-3, 4e-3, 0.4e-3, 0.125e-3, 0.25e-3, 0.03e-3, 1.05, &[], 11);
+            let fp = FluidParams { boundary: Boundary::Sealed, solver: LinearSolver::Cg { tol: 1e-10, max_iter: 1000 }, ..Default::default() };
+            let mut st = FluidState::new(build_network(&p.packing(), &np(&p, PoreModel::Merged)).unwrap(), 0, 1.0, &fp);
+            let mut rng = Rng(5);
+            let n = p.x.len();
+            let vx: Vec<f64> = (0..n).map(|_| 0.5 * (2.0 * rng.f64() - 1.0)).collect();
+            let vy: Vec<f64> = (0..n).map(|_| 0.5 * (2.0 * rng.f64() - 1.0)).collect();
+            let mut w = StepScratch::default();
+            for _ in 0..200 {
+                st.step(&mut w, &vx, &vy, [0.0, 0.0], 1e-8, &fp);
+                if last_only {
+                    st.dp_warm.iter_mut().for_each(|d| d[1] = d[0]);
+                }
+            }
+            assert_eq!(st.exchanges, 200);
+            st.solver_iterations as f64 / st.exchanges as f64
+        };
+        let (two, one) = (iterations(false), iterations(true));
+        eprintln!("CG iterations a solve: {two:.3} from the extrapolation, {one:.3} from the last increment");
+        assert!(two < 0.85 * one, "{two} vs {one}");
+    }
+
+    #[test]
     fn mass_conserved_over_steps_and_remeshes() {
         for model in [PoreModel::Merged, PoreModel::Triangle] {
             let (st, (w0, a0)) = moving_run(model, LinearSolver::Cholesky, 100, 1);

@@ -67,6 +67,13 @@ pub fn first_pair_not_before(i: &[u32], j: &[u32], from: Option<usize>, pair: [u
 /// cells, 98.6 % of which have at most 5 entries).
 pub const PAD_OVERFLOW: f64 = 0.03;
 
+/// Share of the rows that must be shorter than the padded width for [`Padded::if_irregular`]
+/// to make the layout: a loop over rows that nearly all have the same length predicts its exit
+/// (the triangle model's rows and cells: 3 neighbours, 3 channels, but at the boundary), and
+/// then the pads only cost (2 % of the flow on wet_100 with triangle cells, for the pressure
+/// matrix's rows and their second copy of the values).
+pub const PAD_SHORT_ROWS: f64 = 0.10;
+
 /// Short rows laid out for a loop whose trip count is the same in every row: a row's first
 /// `width` items in `width` slots of its own (`head[r * width + q]`), then pads, and the items
 /// past the first `width` of a longer row in a tail CSR (`tail_start`, `tail`), in row order.
@@ -125,6 +132,16 @@ impl<T: Copy> Padded<T> {
             p.tail_start.push(p.tail.len() as u32);
         }
         p
+    }
+
+    /// As [`Padded::with_width`] with [`padded_width`], or None when fewer than
+    /// [`PAD_SHORT_ROWS`] of the rows are shorter than that width (rows that nearly all have
+    /// the same length predict their loop exit, and the pads would only cost).
+    pub fn if_irregular(start: &[u32], item: impl Fn(usize) -> T, pad: impl Fn(usize) -> T) -> Option<Padded<T>> {
+        let n = start.len() - 1;
+        let width = padded_width(start);
+        let short = start.windows(2).filter(|w| ((w[1] - w[0]) as usize) < width).count();
+        (short as f64 >= PAD_SHORT_ROWS * n as f64).then(|| Self::with_width(start, width, item, pad))
     }
 
     /// As [`Padded::with_width`], with [`padded_width`].

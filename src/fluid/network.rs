@@ -383,23 +383,15 @@ pub struct CellChannels {
     /// The same rows as [channel, other] in the padded layout of a loop whose trip count is
     /// the same in every cell (`crate::csr::Padded`), each cell padded with [a channel of the
     /// network, the cell itself]: a pad joins a cell to itself, so its pressure difference is
-    /// +0.0. None where the rows are too regular for it to pay (`PAD_SHORT_CELLS`) or the
-    /// network has no channel.
+    /// +0.0. None where the rows are too regular for it to pay (`csr::Padded::if_irregular`)
+    /// or the network has no channel.
     pub padded: Option<crate::csr::Padded<[u32; 2]>>,
 }
-
-/// Share of the cells that must have fewer channels than the padded width for the padded
-/// layout of [`CellChannels`] to be made (as `fluid::pressure`'s rows: the triangle model's
-/// cells nearly all have 3 channels, and their loop exits are predicted).
-const PAD_SHORT_CELLS: f64 = 0.10;
 
 impl CellChannels {
     pub fn of(net: &Network) -> CellChannels {
         let (start, other, channel) = crate::csr::symmetric(net.n_cells(), &net.channel_cells);
-        let width = crate::csr::padded_width(&start);
-        let short = start.windows(2).filter(|w| ((w[1] - w[0]) as usize) < width).count();
-        let padded = (net.n_channels() > 0 && short as f64 >= PAD_SHORT_CELLS * net.n_cells() as f64)
-            .then(|| crate::csr::Padded::with_width(&start, width, |p| [channel[p], other[p]], |c| [0, c as u32]));
+        let padded = if net.n_channels() > 0 { crate::csr::Padded::if_irregular(&start, |p| [channel[p], other[p]], |c| [0, c as u32]) } else { None };
         CellChannels { start, channel, other, padded }
     }
     /// Channels (channel id, other cell) of cell c.

@@ -965,19 +965,11 @@ fn product_rows<const W: usize>(a: Padded, diag: &[f64], v: &[f64], r0: usize, o
 /// loop exit per row (docs/performance.md, "Padded rows").
 pub type PaddedPattern = crate::csr::Padded<u32>;
 
-/// Share of the rows that must be shorter than the padded width for the padded layout to
-/// pay: a loop over rows that nearly all have the same length predicts its exit (the triangle
-/// model's rows, 3 unknown neighbours but at the boundary), and then the pads and the second
-/// copy of the values only cost (2 % of the flow on wet_100 with triangle cells).
-const PAD_SHORT_ROWS: f64 = 0.10;
-
-/// The padded layout of the CSR pattern (`start`, `col`) over `start.len() - 1` rows, or None
-/// when fewer than `PAD_SHORT_ROWS` of them are shorter than its width.
+/// The padded layout of the CSR pattern (`start`, `col`) over `start.len() - 1` rows (pad
+/// column n), or None when its rows are too regular for it to pay (`csr::Padded::if_irregular`).
 pub fn padded_pattern(start: &[u32], col: &[u32]) -> Option<PaddedPattern> {
     let n = start.len() - 1;
-    let width = crate::csr::padded_width(start);
-    let short = start.windows(2).filter(|w| ((w[1] - w[0]) as usize) < width).count();
-    (short as f64 >= PAD_SHORT_ROWS * n as f64).then(|| crate::csr::Padded::with_width(start, width, |p| col[p], |_| n as u32))
+    crate::csr::Padded::if_irregular(start, |p| col[p], |_| n as u32)
 }
 
 /// Off-diagonal values in the layout of a `PaddedPattern`: `head` (n times its width, +0.0 in

@@ -131,13 +131,12 @@ fn explicit(
     if !(worst <= EXPLICIT_LIMIT) {
         return None;
     }
-    let flux = |k, a, b| x.flux(k, a, b);
     // what the fixed cells gave (their content does not change)
     let mut inflow = 0.0;
     for &c in fixed.list() {
         let c = c as usize;
         for (k, o) in cells.of_cell(c) {
-            inflow += flux(k, rec[c], rec[o]);
+            inflow += x.flux(k, rec[c], rec[o]);
         }
     }
     std::mem::swap(m, next);
@@ -198,11 +197,8 @@ impl Explicit<'_> {
                 for &[k, o] in p.head_of::<W>(c) {
                     self.side(k as usize, o as usize, rc, &mut out, &mut s);
                 }
-                let t = p.tail_of(c);
-                if !t.is_empty() {
-                    for &[k, o] in t {
-                        self.side(k as usize, o as usize, rc, &mut out, &mut s);
-                    }
+                for &[k, o] in p.tail_of(c) {
+                    self.side(k as usize, o as usize, rc, &mut out, &mut s);
                 }
             }
             _ => {

@@ -105,32 +105,42 @@ impl Coupling {
     /// first tries the interaction it found last time (`hint`, checked before use: the list
     /// changes only at contact-list rebuilds); otherwise a merge of the channels (sorted by
     /// pair) with the interactions finds it, in fixed chunks of channels (each chunk starts its
-    /// merge at its first missed pair's particle, by bisection), in parallel; the openings then
-    /// reach the channels in channel order, also in parallel. What a channel gets does not
-    /// depend on the hint.
+    /// merge at its first missed pair's particle, by bisection), in parallel. What a channel
+    /// gets does not depend on the hint. The openings then reach the channels: while the
+    /// scratch is `synced` with this network, only those that changed (most are bonds, or
+    /// closed contacts, at 0 from step to step), else all of them in channel order, in
+    /// parallel; the same channels change either way.
     #[inline(never)]
     pub fn update_apertures(s: &mut State, w: &mut ApertureScratch) {
+        let remeshes = s.fluid.remeshes;
         let net = &s.fluid.network;
         if w.by_pair != net.s2s_by_pair {
             w.s2s = net.s2s_in_channel_order();
             w.by_pair.clone_from(&net.s2s_by_pair);
+            w.synced = None;
         }
-        let (open, hint) = (&mut w.open, &mut w.hint);
+        if w.synced != Some(remeshes) {
+            w.synced = None;
+            w.pairs.clear();
+            w.pairs.extend(net.s2s_by_pair.iter().map(|&c| net.channel_vertices[c as usize]));
+        }
+        let synced = w.synced.is_some();
+        let (open, hint, pairs) = (&mut w.open, &mut w.hint, &w.pairs);
         let (c, p) = (&s.interactions, &s.particles);
-        let net = &mut s.fluid.network;
-        let (by_pair, vertices) = (&net.s2s_by_pair, &net.channel_vertices);
-        let m = by_pair.len();
-        open.resize(m, 0.0);
+        let m = pairs.len();
+        open.resize(m, f64::NAN);
         hint.resize(m, u32::MAX);
         let is = |k: usize, pair: (u32, u32)| k < c.len() && (c.i[k], c.j[k]) == pair;
-        chunks::map(crate::fluid::parallel(m), chunks::FLUID, (&mut open[..], &mut hint[..]), |q, (out, hints)| {
+        // per chunk: the slots (pair order) whose opening changed, when synced
+        let changed = chunks::map(crate::fluid::parallel(m), chunks::FLUID, (&mut open[..], &mut hint[..]), |q, (out, hints)| {
             let _span = crate::spans::chunk("fluid_apertures", q);
             let first = q * chunks::FLUID;
+            let pairs = &pairs[first..first + out.len()];
+            let mut changed = Vec::new();
             // merge cursor: None until a hint misses, then the first interaction not before
             // the pair (the first of its particle i by bisection, advanced from there)
             let mut k: Option<usize> = None;
-            for (t, (o, h)) in out.iter_mut().zip(hints.iter_mut()).enumerate() {
-                let [i, j] = vertices[by_pair[first + t] as usize];
+            for (t, ((o, h), &[i, j])) in out.iter_mut().zip(hints.iter_mut()).zip(pairs).enumerate() {
                 let found = if is(*h as usize, (i, j)) {
                     Some(*h as usize)
                 } else {
@@ -139,16 +149,30 @@ impl Coupling {
                     is(at, (i, j)).then_some(at)
                 };
                 *h = found.map_or(u32::MAX, |f| f as u32);
-                *o = match found {
+                let new = match found {
                     Some(f) => contact_opening(c, p, f),
                     None => {
                         let (iu, ju) = (i as usize, j as usize);
                         (centre_distance(p, iu, ju) - p.radius[iu] - p.radius[ju]).max(0.0)
                     }
                 };
+                if synced && new != *o {
+                    changed.push((first + t) as u32);
+                }
+                *o = new;
             }
+            changed
         });
-        net.set_s2s_openings(&w.s2s, open);
+        let net = &mut s.fluid.network;
+        let n_changed: usize = changed.iter().map(Vec::len).sum();
+        if synced && n_changed <= m / SERIAL_OPENINGS {
+            for &k in changed.iter().flatten() {
+                net.set_s2s_opening(net.s2s_by_pair[k as usize] as usize, open[k as usize]);
+            }
+        } else {
+            net.set_s2s_openings(&w.s2s, open);
+            w.synced = Some(remeshes);
+        }
     }
 
     fn plates(s: &State) -> Option<[f64; 2]> {
@@ -296,6 +320,11 @@ pub fn contacts_of(s: &State) -> (Vec<[u32; 2]>, Vec<bool>, Vec<f64>) {
 fn centre_distance(p: &crate::state::Particles, i: usize, j: usize) -> f64 {
     ((p.x[j] - p.x[i]).powi(2) + (p.y[j] - p.y[i]).powi(2)).sqrt()
 }
+
+/// The changed openings of [`Coupling::update_apertures`] are written one by one, serially,
+/// while they are at most one in this many of the S2S channels; more go through the parallel
+/// pass over all channels (the same writes).
+const SERIAL_OPENINGS: usize = 16;
 
 /// Normal opening of interaction k as the pore network sees it [m]: 0 for an intact bond,
 /// else the centre distance beyond the rest distance d_ref (>= 0).

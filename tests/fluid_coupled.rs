@@ -263,6 +263,8 @@ fn cracks_conduct_as_they_open_without_a_remesh() {
     let with = |scratch: &mut mesofrac::fluid::ApertureScratch| {
         let mut st = j.state.clone();
         st.fluid.network.channel_opening.iter_mut().for_each(|o| *o = -1.0);
+        // the openings were edited from outside: the next update must set every channel
+        scratch.unsync();
         mesofrac::coupling::Coupling::update_apertures(&mut st, scratch);
         st.fluid.network
     };
@@ -287,6 +289,51 @@ fn cracks_conduct_as_they_open_without_a_remesh() {
     }
     assert!(same(&with(&mut scratch), &fresh), "with wrong hints");
     assert!(same(&with(&mut mesofrac::fluid::ApertureScratch::default()), &fresh), "with a fresh scratch");
+    // A scratch in step with the network writes only the openings that changed: after the
+    // particles move, a few of them (serial writes) or most of them (the parallel pass over
+    // every channel), the network is the one a fresh scratch gives, bit for bit.
+    let mut st = j.state.clone();
+    let mut synced = mesofrac::fluid::ApertureScratch::default();
+    mesofrac::coupling::Coupling::update_apertures(&mut st, &mut synced);
+    assert!(same(&st.fluid.network, &fresh) && synced.is_synced(st.fluid.remeshes));
+    let n_open = |net: &mesofrac::fluid::network::Network| net.channel_opening.iter().filter(|&&o| o > 0.0).count();
+    // a few particles of open channels, moved 10 nm along x; then every particle, the
+    // packing stretched by 1e-3 about its centre with every bond broken (most S2S channels
+    // open: the parallel pass)
+    let few: Vec<usize> = fresh
+        .s2s_by_pair
+        .iter()
+        .filter(|&&c| fresh.channel_opening[c as usize] > 0.0)
+        .map(|&c| fresh.channel_vertices[c as usize][0] as usize)
+        .take(40)
+        .collect();
+    let all: Vec<usize> = (0..st.particles.len()).collect();
+    let n = st.particles.len() as f64;
+    let (cx, cy) = (st.particles.x.iter().sum::<f64>() / n, st.particles.y.iter().sum::<f64>() / n);
+    for (moved, stretch, dx) in [(&few, 1.0, 1e-8), (&all, 1.0 + 1e-3, 0.0)] {
+        let moved = moved.as_slice();
+        if stretch > 1.0 {
+            st.interactions.kind.iter_mut().filter(|k| **k == mesofrac::state::Kind::Bond as u32).for_each(|k| *k = mesofrac::state::Kind::Broken as u32);
+        }
+        for &q in moved {
+            let p = &mut st.particles;
+            p.x[q] = cx + (p.x[q] - cx) * stretch + dx;
+            p.y[q] = cy + (p.y[q] - cy) * stretch;
+        }
+        let moved = moved.len();
+        let before = st.fluid.network.channel_opening.clone();
+        mesofrac::coupling::Coupling::update_apertures(&mut st, &mut synced);
+        let changed = before.iter().zip(&st.fluid.network.channel_opening).filter(|(a, b)| a != b).count();
+        let mut alone = st.clone();
+        alone.fluid.network.channel_opening.iter_mut().for_each(|o| *o = -1.0);
+        mesofrac::coupling::Coupling::update_apertures(&mut alone, &mut mesofrac::fluid::ApertureScratch::default());
+        eprintln!("{moved} particles moved: {changed} of {} openings changed, {} open", st.fluid.network.s2s_by_pair.len(), n_open(&st.fluid.network));
+        assert!(changed > 0, "{moved} particles moved, no opening changed");
+        if stretch > 1.0 {
+            assert!(16 * changed > st.fluid.network.s2s_by_pair.len(), "too few changes for the parallel pass");
+        }
+        assert!(same(&st.fluid.network, &alone.fluid.network), "{moved} particles moved: the synced update differs from a fresh one");
+    }
 }
 
 /// The reference wet specimen (16.8k cells, above the size where the fluid loops run in

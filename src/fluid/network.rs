@@ -200,6 +200,17 @@ impl Network {
         s2s.sort_unstable();
         s2s
     }
+    /// S2S channel c takes the opening `open` (m) when it changed, as in
+    /// [`Network::set_s2s_openings`] (the same arithmetic, so the same bits).
+    #[inline]
+    pub fn set_s2s_opening(&mut self, c: usize, open: f64) {
+        if self.channel_opening[c] != open {
+            self.channel_opening[c] = open;
+            let w = self.residual_aperture + open;
+            self.channel_width[c] = w;
+            self.channel_conductance[c] = conductance(w, self.thickness, self.channel_length[c]);
+        }
+    }
     /// Every S2S channel c takes the opening `opening[k]` (m), (c, k) in `s2s`, when it
     /// changed, with the width w0 + opening and its cubic-law conductance: one write per
     /// channel, in fixed chunks of channels (parallel on large networks), each chunk over its

@@ -82,6 +82,30 @@ pub struct ApertureScratch {
     /// current).
     pub(crate) s2s: Vec<[u32; 2]>,
     pub(crate) by_pair: Vec<u32>,
+    /// Per S2S channel in pair order: its particle pair (`Network::channel_vertices` of
+    /// `by_pair`), read in order rather than gathered by channel id at every update. Made
+    /// again whenever `synced` is not the network's remesh count.
+    pub(crate) pairs: Vec<[u32; 2]>,
+    /// The remesh count of the network whose S2S channels hold `open` as their openings, one
+    /// for one (None: not known to; the next update then sets every channel). While it holds,
+    /// an update writes only the channels whose opening changed (the network's channels
+    /// change only at a remesh or when the state is replaced, and `Pipeline::invalidate`
+    /// drops this scratch then).
+    pub(crate) synced: Option<u64>,
+}
+
+impl ApertureScratch {
+    /// Forgets that the network's openings are the ones of the last update, so the next
+    /// update sets every S2S channel: call it after editing a network's openings from outside
+    /// (`Pipeline::invalidate` drops the whole scratch instead).
+    pub fn unsync(&mut self) {
+        self.synced = None;
+    }
+    /// Whether the next update of a network of this remesh count writes only the channels
+    /// whose opening changed.
+    pub fn is_synced(&self, remeshes: u64) -> bool {
+        self.synced == Some(remeshes)
+    }
 }
 
 /// Cell kinds of the local pass.

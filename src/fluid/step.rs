@@ -4,7 +4,8 @@
 //! 1. local, per cell (one pass): V += dt dV/dt (walls and sweeps, `forces::cell_rates`);
 //!    drained cells back to p0 (excess content leaves with the cell's own mix, a deficit is
 //!    filled with the inflow phase, both booked as boundary exchange); undrained closure
-//!    p(m_w, m_a, V_eff);
+//!    p(m_w, m_a, V_eff); when an exchange follows, each chunk of cells then makes their
+//!    coefficients for it (below) while they are in the cache, rather than a pass of its own;
 //! 2. exchange, when due, over h = the time since the last one: fractions, compressibility
 //!    c = alpha_w / K_w + (1 - alpha_w) / p, upwind mobility lambda = alpha_w / mu_w +
 //!    alpha_a / mu_a; implicit pressure diffusion c_i V_i (p_i' - p_i) / h = -sum_j T_ij (p_i' -
@@ -154,18 +155,24 @@ impl FluidState {
     #[allow(clippy::too_many_arguments)]
     pub fn step(&mut self, w: &mut StepScratch, vx: &[f64], vy: &[f64], plate_vy: [f64; 2], dt: f64, fp: &FluidParams) -> StepInfo {
         w.prepare(&self.network, self.remeshes, fp);
-        let mut stats = self.local_pass(Some((vx, vy, plate_vy, dt)), &w.kind, fp);
         let exchange = self.exchanges_next(fp);
+        // the exchange's interval h: the time since the last one, at the end of this step
+        let h = (self.time + dt) - self.flow_time;
+        // when an exchange follows, the local pass also makes its cell coefficients
+        let nc = self.network.n_cells();
+        w.veff.resize(nc, 0.0);
+        w.coef.resize(nc, [0.0; 3]);
+        let coefficients = exchange.then_some(Coefficients { h, veff: &mut w.veff, coef: &mut w.coef });
+        let mut stats = self.local_pass(Some((vx, vy, plate_vy, dt)), &w.kind, fp, coefficients);
         self.time += dt;
         self.steps += 1;
         let mut info = StepInfo::default();
         if exchange {
-            let h = self.time - self.flow_time;
             info = self.exchange(w, h, fp);
             self.flow_time = self.time;
             self.exchanges += 1;
             self.solver_iterations += info.iterations as u64;
-            stats = self.local_pass(None, &w.kind, fp);
+            stats = self.local_pass(None, &w.kind, fp, None);
         }
         info.exchanged = exchange;
         info.mean_pressure = if stats[1] > 0.0 { stats[0] / stats[1] } else { fp.eos.p0 };
@@ -177,18 +184,24 @@ impl FluidState {
     /// without moving the walls (after a remesh).
     pub(crate) fn close(&mut self, fp: &FluidParams) {
         let kind = cell_kinds(&self.network, fp);
-        self.local_pass(None, &kind, fp);
+        self.local_pass(None, &kind, fp, None);
     }
 
     /// The local pass over all cells (see the module header); with `motion` = (vx, vy,
-    /// plate_vy, dt) the walls move first. Returns the summed partials.
+    /// plate_vy, dt) the walls move first; with `coefficients`, each chunk then makes its
+    /// cells' coefficients for the exchange that follows ([`chunk_coefficients`], while the
+    /// chunk's cells are in the cache). Returns the summed partials.
     #[inline(never)]
-    fn local_pass(&mut self, motion: Option<(&[f64], &[f64], [f64; 2], f64)>, kind: &[u8], fp: &FluidParams) -> Partial {
+    fn local_pass(&mut self, motion: Option<(&[f64], &[f64], [f64; 2], f64)>, kind: &[u8], fp: &FluidParams, coefficients: Option<Coefficients>) -> Partial {
         let net = &self.network;
         let floor = &self.volume_floor;
         let e = fp.eos;
-        let one = |k: usize, (v, mw, ma, p, cav): (&mut [f64], &mut [f64], &mut [f64], &mut [f64], &mut [u32])| -> Partial {
-            let _span = crate::spans::chunk("fluid_local", k);
+        let h = coefficients.as_ref().map_or(0.0, |c| c.h);
+        let one = |k: usize,
+                   (v, mw, ma, p, cav): (&mut [f64], &mut [f64], &mut [f64], &mut [f64], &mut [u32]),
+                   out: Option<(&mut [f64], &mut [[f64; 3]])>|
+         -> Partial {
+            let span = crate::spans::chunk("fluid_local", k);
             let mut s = [0.0, 0.0, f64::NEG_INFINITY, 0.0, 0.0];
             // the chunk's views of the per-cell arrays, all of its length (no bounds checks in
             // the loops)
@@ -229,11 +242,22 @@ impl FluidState {
                 s[1] += veff;
                 s[2] = chunks::running_max(s[2], p[q]);
             }
+            drop(span);
+            if let Some((veff, coef)) = out {
+                let _span = crate::spans::chunk("fluid_coefficients", k);
+                chunk_coefficients(&e, fp, h, [v, floor, mw, ma, p], veff, coef);
+            }
             s
         };
         let nc = net.n_cells();
         let cells = (&mut self.volume[..], &mut self.water_mass[..], &mut self.air_mass[..], &mut self.pressure[..], &mut self.cavitated[..]);
-        let parts: Vec<Partial> = chunks::map(super::parallel(nc), chunks::FLUID, cells, one);
+        let parts: Vec<Partial> = match coefficients {
+            Some(Coefficients { veff, coef, .. }) => {
+                let (veff, coef) = (&mut veff[..nc], &mut coef[..nc]);
+                chunks::map(super::parallel(nc), chunks::FLUID, (cells, veff, coef), |k, (c, v, q)| one(k, c, Some((v, q))))
+            }
+            None => chunks::map(super::parallel(nc), chunks::FLUID, cells, |k, c| one(k, c, None)),
+        };
         let mut s = [0.0, 0.0, f64::NEG_INFINITY, 0.0, 0.0];
         for q in parts {
             s[0] += q[0];
@@ -254,9 +278,9 @@ impl FluidState {
         let net = &self.network;
         let nc = net.n_cells();
         let e: Eos = fp.eos;
-        let (volume, floor, wm, am, p) = (&self.volume, &self.volume_floor, &self.water_mass, &self.air_mass, &self.pressure);
-        // per cell in one pass: V_eff, and [c V_eff / h, lambda, p]
-        cell_coefficients(&e, fp, h, [volume, floor, wm, am, p], &mut w.veff, &mut w.coef);
+        let (wm, am, p) = (&self.water_mass, &self.air_mass, &self.pressure);
+        // per cell, from the local pass just made: V_eff, and [c V_eff / h, lambda, p]
+        debug_assert!(w.veff.len() == nc && w.coef.len() == nc);
         if fp.channel_loss > 0.0 {
             inertial_conductances(net, &e, fp.channel_loss, &w.coef, wm, am, &w.veff, p, &mut w.g_eff);
         }
@@ -297,36 +321,37 @@ impl FluidState {
     }
 }
 
-/// Cells per block of [`cell_coefficients`]: the block's loop has no branch and no call, so its
-/// eight divisions per cell run two cells to an instruction.
+/// The cell coefficients the local pass makes for the exchange that follows it: the exchange
+/// interval h (s), and per cell V_eff and [c V_eff / h, lambda, p] (see [`chunk_coefficients`]).
+pub(crate) struct Coefficients<'a> {
+    h: f64,
+    veff: &'a mut Vec<f64>,
+    coef: &'a mut Vec<[f64; 3]>,
+}
+
+/// Cells per block of [`chunk_coefficients`]: the block's loop has no branch and no call, so
+/// its eight divisions per cell run two cells to an instruction.
 const COEF_BLOCK: usize = 64;
 
-/// Per cell: V_eff = max(V, V_floor) into `veff`, and [c V_eff / h, lambda, p] into `coef`
-/// (c the compressibility at the fractions of m_w, m_a in V_eff at p, lambda = alpha_w / mu_w +
-/// alpha_a / mu_a with negative fractions taken as 0), from `[volume, floor, m_w, m_a, p]`.
-/// Each cell's value is computed alone, in fixed chunks (parallel on large networks) and in blocks of
-/// `COEF_BLOCK` cells whose loop the compiler vectorises.
-fn cell_coefficients(e: &Eos, fp: &FluidParams, h: f64, [volume, floor, wm, am, p]: [&[f64]; 5], veff: &mut Vec<f64>, coef: &mut Vec<[f64; 3]>) {
-    let nc = volume.len();
-    veff.resize(nc, 0.0);
-    coef.resize(nc, [0.0; 3]);
+/// Per cell of one chunk: V_eff = max(V, V_floor) into `veff`, and [c V_eff / h, lambda, p]
+/// into `coef` (c the compressibility at the fractions of m_w, m_a in V_eff at p, lambda =
+/// alpha_w / mu_w + alpha_a / mu_a with negative fractions taken as 0), from the chunk's
+/// `[volume, floor, m_w, m_a, p]` (all of the chunk's length). Each cell's value is computed
+/// alone, in blocks of `COEF_BLOCK` cells whose loop the compiler vectorises.
+fn chunk_coefficients(e: &Eos, fp: &FluidParams, h: f64, [volume, floor, wm, am, p]: [&[f64]; 5], veff: &mut [f64], coef: &mut [[f64; 3]]) {
     let (mu_w, mu_a) = (fp.mu_w, fp.mu_a);
-    chunks::map(super::parallel(nc), chunks::FLUID, (&mut veff[..], &mut coef[..]), |k, (veff, coef)| {
-        let _span = crate::spans::chunk("fluid_coefficients", k);
-        let c0 = k * chunks::FLUID;
-        for b0 in (0..veff.len()).step_by(COEF_BLOCK) {
-            let m = COEF_BLOCK.min(veff.len() - b0);
-            let (a, z) = (c0 + b0, c0 + b0 + m);
-            let (vol, fl, wm, am, p) = (&volume[a..z], &floor[a..z], &wm[a..z], &am[a..z], &p[a..z]);
-            let (veff, coef) = (&mut veff[b0..b0 + m], &mut coef[b0..b0 + m]);
-            for q in 0..m {
-                let (v, pq) = (vol[q].max(fl[q]), p[q]);
-                let (aw, aa) = e.fractions(wm[q], am[q], v, pq);
-                veff[q] = v;
-                coef[q] = [e.compressibility(aw, pq) * v / h, aw.max(0.0) / mu_w + aa.max(0.0) / mu_a, pq];
-            }
+    let n = veff.len();
+    for b0 in (0..n).step_by(COEF_BLOCK) {
+        let z = b0 + COEF_BLOCK.min(n - b0);
+        let (vol, fl, wm, am, p) = (&volume[b0..z], &floor[b0..z], &wm[b0..z], &am[b0..z], &p[b0..z]);
+        let (veff, coef) = (&mut veff[b0..z], &mut coef[b0..z]);
+        for q in 0..z - b0 {
+            let (v, pq) = (vol[q].max(fl[q]), p[q]);
+            let (aw, aa) = e.fractions(wm[q], am[q], v, pq);
+            veff[q] = v;
+            coef[q] = [e.compressibility(aw, pq) * v / h, aw.max(0.0) / mu_w + aa.max(0.0) / mu_a, pq];
         }
-    });
+    }
 }
 
 /// The channels' conductances with entrance and exit losses of coefficient `k` (see

@@ -114,7 +114,9 @@ impl Coupling {
     pub fn update_apertures(s: &mut State, w: &mut ApertureScratch) {
         let remeshes = s.fluid.remeshes;
         let net = &s.fluid.network;
-        if w.by_pair != net.s2s_by_pair {
+        // a scratch in step with this remesh count was made for this network's list (the
+        // list is compared in full only otherwise: 33k entries on wet_100, a serial pass)
+        if !w.is_synced(remeshes) && w.by_pair != net.s2s_by_pair {
             w.s2s = net.s2s_in_channel_order();
             w.by_pair.clone_from(&net.s2s_by_pair);
             w.synced = None;

@@ -70,7 +70,8 @@ pub struct StepScratch {
 }
 
 /// Scratch of `Coupling::update_apertures` (not state; its inverse map is rebuilt whenever
-/// the network's S2S list differs from the one it was built for).
+/// the network's S2S list differs from the one it was built for, which is looked at when the
+/// network's remesh count is not the one of `synced`).
 #[derive(Clone, Debug, Default)]
 pub struct ApertureScratch {
     /// Per S2S channel in pair order: the opening (m) the DEM gives it.
@@ -79,8 +80,8 @@ pub struct ApertureScratch {
     /// (u32::MAX: none), a guess checked before use.
     pub hint: Vec<u32>,
     /// `Network::s2s_in_channel_order` of a network whose `s2s_by_pair` is `by_pair` (the list
-    /// depends on nothing else; compared in full at every update: the map is then exactly
-    /// current).
+    /// depends on nothing else; compared in full at every update that is not `synced`: the
+    /// map is then exactly current).
     pub(crate) s2s: Vec<[u32; 2]>,
     pub(crate) by_pair: Vec<u32>,
     /// Per S2S channel in pair order: its particle pair (`Network::channel_vertices` of

@@ -114,19 +114,17 @@ impl Coupling {
     pub fn update_apertures(s: &mut State, w: &mut ApertureScratch) {
         let remeshes = s.fluid.remeshes;
         let net = &s.fluid.network;
-        // a scratch in step with this remesh count was made for this network's list (the
-        // list is compared in full only otherwise: 33k entries on wet_100, a serial pass)
-        if !w.is_synced(remeshes) && w.by_pair != net.s2s_by_pair {
-            w.s2s = net.s2s_in_channel_order();
-            w.by_pair.clone_from(&net.s2s_by_pair);
-            w.synced = None;
-        }
-        if w.synced != Some(remeshes) {
-            w.synced = None;
+        // a scratch in step with this remesh count was made for this network (its S2S list,
+        // 33k entries on wet_100, is compared in full, serially, only otherwise)
+        let synced = w.is_synced(remeshes);
+        if !synced {
+            if w.by_pair != net.s2s_by_pair {
+                w.s2s = net.s2s_in_channel_order();
+                w.by_pair.clone_from(&net.s2s_by_pair);
+            }
             w.pairs.clear();
             w.pairs.extend(net.s2s_by_pair.iter().map(|&c| net.channel_vertices[c as usize]));
         }
-        let synced = w.synced.is_some();
         let (open, hint, pairs) = (&mut w.open, &mut w.hint, &w.pairs);
         let (c, p) = (&s.interactions, &s.particles);
         let m = pairs.len();

@@ -206,9 +206,7 @@ impl Network {
     pub fn set_s2s_opening(&mut self, c: usize, open: f64) {
         if self.channel_opening[c] != open {
             self.channel_opening[c] = open;
-            let w = self.residual_aperture + open;
-            self.channel_width[c] = w;
-            self.channel_conductance[c] = conductance(w, self.thickness, self.channel_length[c]);
+            self.set_width(c, self.residual_aperture + open);
         }
     }
     /// Every S2S channel c takes the opening `opening[k]` (m), (c, k) in `s2s`, when it

@@ -163,7 +163,7 @@ impl FluidState {
         let nc = self.network.n_cells();
         w.veff.resize(nc, 0.0);
         w.coef.resize(nc, [0.0; 3]);
-        let coefficients = exchange.then_some(Coefficients { h, veff: &mut w.veff, coef: &mut w.coef });
+        let coefficients = exchange.then_some(Coefficients { h, veff: &mut w.veff[..], coef: &mut w.coef[..] });
         let mut stats = self.local_pass(Some((vx, vy, plate_vy, dt)), &w.kind, fp, coefficients);
         self.time += dt;
         self.steps += 1;
@@ -254,7 +254,7 @@ impl FluidState {
         let cells = (&mut self.volume[..], &mut self.water_mass[..], &mut self.air_mass[..], &mut self.pressure[..], &mut self.cavitated[..]);
         let parts: Vec<Partial> = match coefficients {
             Some(Coefficients { veff, coef, .. }) => {
-                let (veff, coef) = (&mut veff[..nc], &mut coef[..nc]);
+                debug_assert!(veff.len() == nc && coef.len() == nc);
                 chunks::map(super::parallel(nc), chunks::FLUID, (cells, veff, coef), |k, (c, v, q)| one(k, c, Some((v, q))))
             }
             None => chunks::map(super::parallel(nc), chunks::FLUID, cells, |k, c| one(k, c, None)),
@@ -326,8 +326,8 @@ impl FluidState {
 /// interval h (s), and per cell V_eff and [c V_eff / h, lambda, p] (see [`chunk_coefficients`]).
 pub(crate) struct Coefficients<'a> {
     h: f64,
-    veff: &'a mut Vec<f64>,
-    coef: &'a mut Vec<[f64; 3]>,
+    veff: &'a mut [f64],
+    coef: &'a mut [[f64; 3]],
 }
 
 /// Cells per block of [`chunk_coefficients`]: the block's loop has no branch and no call, so

@@ -22,8 +22,8 @@
 //!   or block-Jacobi preconditioning, warm start (the last two increments extrapolated),
 //!   fixed-chunk reductions; or faer's sparse
 //!   Cholesky with symbolic reuse, sequential, as an explicit option).
-//! - `transport`: upwind phase transport, explicit when no cell loses more than half a phase,
-//!   else one implicit sweep in upwind (Kahn) order.
+//! - `transport`: upwind phase transport, explicit in every cell that loses at most half a
+//!   phase, backward Euler in the others (visited in upwind, Kahn, order).
 //! - `forces`: fluid forces on particles and plates and per-cell volume rates.
 //! - `params`: `FluidParams` (the scene's fluid keys in SI units); `state`: `FluidState` (the
 //!   snapshot part); `step`: the coupled step and its `StepScratch` (owned by the pipeline).

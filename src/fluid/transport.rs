@@ -1,25 +1,35 @@
-//! Upwind phase transport with the pressures of the implicit solve, implicit in the masses.
+//! Upwind phase transport with the pressures of the implicit solve.
 //!
 //! Channel k between cells a and b with new pressures p'_a > p'_b carries, per phase pi, the
 //! mass flux g_k (p'_a - p'_b) m_pi,a / (mu_pi V_a) (kg/s): the volumetric flux g dp alpha_pi /
-//! mu_pi times rho_pi, with alpha_pi rho_pi V = m_pi. Over the exchange interval h the masses
-//! are taken at the end of it (backward Euler): with k_a = sum over a's outflows of
-//! g dp / (mu_pi V_a),
-//!   m'_a = (m_a + sum of the inflows over h) / (1 + h k_a),
-//! and the mass that leaves a, (m_a + inflows) - m'_a, is split over its outflows in proportion
-//! to g dp (the last one takes the remainder). Flow runs from higher to lower p', so the cells
-//! are visited in an order where every upstream cell comes first (Kahn's algorithm on the flow
-//! graph): one pass, no sub-steps, positive masses for any h, each transfer subtracted from one
-//! cell and added to another (mass conserved to round-off). A fixed cell (a reservoir: the
-//! outside) keeps its content: what it gives or takes is booked as boundary exchange.
-//! Determinism: each cell sums its inflows in channel order, whatever the visiting order.
+//! mu_pi times rho_pi, with alpha_pi rho_pi V = m_pi. Over the exchange interval h a cell's
+//! outflows take the fraction L = h sum_out g dp / (mu V) of its content.
 //!
-//! When no cell would lose more than `EXPLICIT_LIMIT` of a phase over h at its start-of-step
-//! content (h sum_out g dp / (mu V) <= limit, the common case: a water cell's outflow over an
-//! exchange is a small fraction of its volume), the masses move explicitly instead, with the
-//! same fluxes from the start-of-step masses: m'_c = m_c + sum_in F - sum_out F, each cell
-//! summing its channels in channel order, in parallel. It is positive under that limit and
-//! needs no flow order. The choice depends only on the state.
+//! Explicit cells (L <= `EXPLICIT_LIMIT` at the start-of-step content, the common case: a
+//! water cell's outflow over an exchange is a small fraction of its volume) send the fluxes of
+//! their start-of-step masses: m'_c = m_c - sum_out F + sum_in F, each cell summing its
+//! channels in channel order, in parallel. Such a cell stays positive: it loses at most L of
+//! its content.
+//!
+//! Implicit cells (L over the limit: a small cell with a large outflow, such as a sliver
+//! triangle along a crack) take their masses at the end of the interval (backward Euler):
+//! with k = sum_out g dp / (mu V),
+//!   m'_a = (m_a + sum of the inflows over h) / (1 + h k),
+//! and the mass that leaves a, (m_a + inflows) - m'_a, is split over its outflows in proportion
+//! to g dp (the last one takes the remainder). Positive for any h. An implicit cell's inflow
+//! from an explicit cell is that cell's explicit flux; from an implicit one, its share. Flow runs
+//! from higher to lower p', so the implicit cells are visited, serially, in an order where
+//! every implicit upstream cell comes first (Kahn's algorithm on the flow among them); the
+//! explicit cells they feed then add what they sent. Before 2026-12-25 one implicit cell sent
+//! every cell implicit, and the serial sweep over the whole network was the largest serial
+//! piece of a run with triangle cells, though 2.5 cells on average were over the limit in such
+//! an exchange of wet_100's triangle run (docs/performance.md).
+//!
+//! Each transfer is subtracted from one cell and added to another (mass conserved to
+//! round-off). A fixed cell (a reservoir: the outside) keeps its content: what it gives or
+//! takes is booked as boundary exchange. Which cells go implicit depends only on the state.
+//! Determinism: each cell sums its channels in channel order; the implicit cells run in one
+//! fixed order; the boundary exchange sums the fixed cells in cell order.
 
 use super::network::{CellChannels, Network};
 use crate::chunks;
@@ -58,41 +68,47 @@ impl FixedCells {
     }
 }
 
-/// Largest fraction of a phase a cell may lose over an exchange for the explicit update.
+/// Largest fraction of a phase a cell may lose over an exchange at its start-of-step content
+/// and still be updated explicitly; a cell that would lose more is updated implicitly.
 pub const EXPLICIT_LIMIT: f64 = 0.5;
 
 /// Scratch vectors of the transport, kept between steps (no allocation per step).
 #[derive(Default)]
 pub struct TransportWork {
-    /// Flowing channels: (upwind, downwind, g |dp|).
-    flow: Vec<(u32, u32, f64)>,
-    /// CSR of each cell's outflows and inflows (indices into `flow`, in channel order).
-    out_start: Vec<u32>,
-    out_list: Vec<u32>,
-    /// The downstream cell of each entry of `out_list`.
-    out_cell: Vec<u32>,
-    in_start: Vec<u32>,
-    in_list: Vec<u32>,
-    /// Cells in flow order.
-    order: Vec<u32>,
-    pending: Vec<u32>,
-    fill_in: Vec<u32>,
-    /// Per flowing channel: the mass it carried (kg), per phase in turn.
-    carried: Vec<f64>,
     /// New masses of the explicit update.
     next: Vec<f64>,
     /// Per cell [p, m / (mu V_eff)] of the explicit update.
     record: Vec<[f64; 2]>,
+    sweep: SweepWork,
 }
 
-/// Explicit upwind update of one phase if no cell would lose more than EXPLICIT_LIMIT of it
-/// (see the module header); returns the mass that entered from fixed cells, or None (then use
-/// the implicit sweep). `rec` is scratch: per cell [p, m / (mu V_eff)] side by side, so that a
-/// channel's other cell is one load, and each cell's division is made once rather than once
-/// per channel side.
+/// Scratch of the implicit cells' update ([`implicit_cells`]).
+#[derive(Default)]
+struct SweepWork {
+    /// The implicit cells (over `EXPLICIT_LIMIT`), ascending.
+    implicit: Vec<u32>,
+    /// Per cell: its place in `implicit`, or [`NOT_IMPLICIT`] (reset after each use).
+    place: Vec<u32>,
+    /// Per implicit cell: its implicit upstream cells not yet visited (Kahn's count).
+    pending: Vec<u32>,
+    /// The implicit cells, upstream first.
+    order: Vec<u32>,
+    /// The explicit cells downstream of an implicit one (their new masses are made again).
+    touched: Vec<u32>,
+    /// Per channel: the mass (kg) an implicit cell sent through it (written by its upwind
+    /// cell before any other cell reads it).
+    carried: Vec<f64>,
+}
+
+/// `SweepWork::place` of a cell that is not implicit.
+const NOT_IMPLICIT: u32 = u32::MAX;
+
+/// The upwind update of one phase (see the module header); returns the mass that entered
+/// from fixed cells (net, kg). `w.record` is per cell [p, m / (mu V_eff)] side by side, so
+/// that a channel's other cell is one load, and each cell's division is made once rather than
+/// once per channel side.
 #[allow(clippy::too_many_arguments)]
-fn explicit(
-    net: &Network,
+fn update_phase(
     g: &[f64],
     cells: &CellChannels,
     p: &[f64],
@@ -101,49 +117,126 @@ fn explicit(
     m: &mut Vec<f64>,
     mu: f64,
     h: f64,
-    next: &mut Vec<f64>,
-    rec: &mut Vec<[f64; 2]>,
-) -> Option<f64> {
-    let nc = net.n_cells();
+    w: &mut TransportWork,
+) -> f64 {
+    let nc = cells.start.len() - 1;
     let ms: &[f64] = m;
-    super::map_into("fluid_transport_records", rec, nc, |c| [p[c], ms[c] / (mu * v_eff[c])]);
-    let rec: &[[f64; 2]] = rec;
+    let TransportWork { next, record, sweep } = w;
+    super::map_into("fluid_transport_records", record, nc, |c| [p[c], ms[c] / (mu * v_eff[c])]);
+    let rec: &[[f64; 2]] = record;
     let x = Explicit { g, cells, rec, ms, v_eff, fixed, mu, h };
     next.resize(nc, 0.0);
-    // max is exact and order independent. The first cell over the limit decides (the
-    // implicit sweep then runs, and these masses are dropped): its chunk stops there and the
-    // chunks not yet started skip, which changes nothing but the time (with triangle cells a
-    // third of the exchanges go implicit).
-    let over = std::sync::atomic::AtomicBool::new(false);
+    // every cell explicitly, and the cells over the limit listed (per chunk, ascending)
     let width = cells.padded.as_ref().map_or(0, |p| p.width);
-    let worst = chunks::map(super::parallel(nc), chunks::FLUID, &mut next[..], |q, out| {
+    let over = chunks::map(super::parallel(nc), chunks::FLUID, &mut next[..], |q, out| {
         let _span = crate::spans::chunk("fluid_transport", q);
-        if over.load(std::sync::atomic::Ordering::Relaxed) {
-            return f64::INFINITY;
-        }
         match width {
-            0 => explicit_cells::<0>(&x, q * chunks::FLUID, out, &over),
-            w => crate::padded_dispatch!(w, explicit_cells(&x, q * chunks::FLUID, out, &over)),
+            0 => explicit_cells::<0>(&x, q * chunks::FLUID, out),
+            w => crate::padded_dispatch!(w, explicit_cells(&x, q * chunks::FLUID, out)),
         }
-    })
-    .into_iter()
-    .fold(0.0, f64::max);
-    if !(worst <= EXPLICIT_LIMIT) {
-        return None;
+    });
+    sweep.implicit.clear();
+    for part in over {
+        sweep.implicit.extend(part);
     }
-    // what the fixed cells gave (their content does not change)
+    if !sweep.implicit.is_empty() {
+        implicit_cells(&x, p, next, sweep);
+    }
+    // what the fixed cells gave (their content does not change); from an implicit upwind
+    // cell, what it sent
+    let sw = &*sweep;
+    let from_implicit = |k: usize, c: usize, o: usize| !sw.implicit.is_empty() && sw.place[o] != NOT_IMPLICIT && p[o] > p[c] && g[k] > 0.0;
     let mut inflow = 0.0;
     for &c in fixed.list() {
         let c = c as usize;
         for (k, o) in cells.of_cell(c) {
-            inflow += x.flux(k, rec[c], rec[o]);
+            inflow += if from_implicit(k, c, o) { -sw.carried[k] } else { x.flux(k, rec[c], rec[o]) };
         }
     }
+    for &c in &sweep.implicit {
+        sweep.place[c as usize] = NOT_IMPLICIT;
+    }
     std::mem::swap(m, next);
-    Some(inflow)
+    inflow
 }
 
-/// What the explicit update of one cell reads (see [`explicit`]).
+/// The implicit cells `w.implicit` (ascending, none fixed or empty), each after its implicit
+/// upstream cells (Kahn's order over the flow between them): with k = h sum_out g dp /
+/// (mu V), m' = (m + inflows) / (1 + k), what leaves split over the outflows in proportion to
+/// g dp (the last one takes the remainder) into `w.carried`. An inflow from an explicit cell
+/// is its explicit flux. Then the new masses of the explicit cells downstream of an implicit
+/// one are made again with what it sent, into `next`. Leaves `w.place` set (the caller
+/// resets it).
+fn implicit_cells(x: &Explicit, p: &[f64], next: &mut [f64], w: &mut SweepWork) {
+    let (cells, g, rec, ms) = (x.cells, x.g, x.rec, x.ms);
+    let nc = cells.start.len() - 1;
+    let SweepWork { implicit, place, pending, order, touched, carried } = w;
+    place.resize(nc, NOT_IMPLICIT);
+    carried.resize(x.g.len(), 0.0);
+    for (q, &c) in implicit.iter().enumerate() {
+        place[c as usize] = q as u32;
+    }
+    let flows = |k: usize, from: usize, to: usize| p[from] > p[to] && g[k] > 0.0;
+    pending.clear();
+    pending.extend(implicit.iter().map(|&u| cells.of_cell(u as usize).filter(|&(k, o)| place[o] != NOT_IMPLICIT && flows(k, o, u as usize)).count() as u32));
+    order.clear();
+    order.extend(implicit.iter().zip(pending.iter()).filter(|&(_, &n)| n == 0).map(|(&u, _)| u));
+    touched.clear();
+    let mut head = 0;
+    while head < order.len() {
+        let u = order[head] as usize;
+        head += 1;
+        // the inflows and the outflows' g dp, in channel order
+        let (mut have, mut gsum, mut n_out) = (ms[u], 0.0, 0usize);
+        for (k, o) in cells.of_cell(u) {
+            if flows(k, o, u) {
+                have += if place[o] != NOT_IMPLICIT { carried[k] } else { x.flux(k, rec[o], rec[u]) };
+            } else if flows(k, u, o) {
+                gsum += g[k] * (p[u] - p[o]);
+                n_out += 1;
+            }
+        }
+        let kk = x.h * gsum / (x.mu * x.v_eff[u]);
+        let stay = if have > 0.0 { have / (1.0 + kk) } else { have };
+        let leave = have - stay;
+        let (mut given, mut left) = (0.0, n_out);
+        for (k, o) in cells.of_cell(u) {
+            if flows(k, u, o) {
+                left -= 1;
+                let c = if left == 0 { leave - given } else { leave * (g[k] * (p[u] - p[o]) / gsum) };
+                given += c;
+                carried[k] = c;
+                if place[o] != NOT_IMPLICIT {
+                    let d = place[o] as usize;
+                    pending[d] -= 1;
+                    if pending[d] == 0 {
+                        order.push(o as u32);
+                    }
+                } else if !x.fixed.is_fixed(o) {
+                    touched.push(o as u32);
+                }
+            }
+        }
+        next[u] = stay;
+    }
+    debug_assert_eq!(order.len(), implicit.len(), "the flow between implicit cells has no cycles (it runs down the pressure)");
+    // the explicit cells downstream of an implicit one, each made again from its start mass in
+    // channel order (a cell listed twice gets the same value twice)
+    for &d in touched.iter() {
+        let d = d as usize;
+        let mut s = ms[d];
+        for (k, o) in cells.of_cell(d) {
+            if place[o] != NOT_IMPLICIT && flows(k, o, d) {
+                s += carried[k];
+            } else {
+                s -= x.flux(k, rec[d], rec[o]);
+            }
+        }
+        next[d] = s;
+    }
+}
+
+/// What the explicit update of one cell reads (see [`update_phase`]).
 struct Explicit<'a> {
     g: &'a [f64],
     cells: &'a CellChannels,
@@ -212,96 +305,18 @@ impl Explicit<'_> {
 }
 
 /// The explicit update of the cells `first..first + out.len()` into `out` (see
-/// [`Explicit::cell`] for `W`); returns their largest loss fraction, or the first one over
-/// `EXPLICIT_LIMIT` (setting `over`).
-fn explicit_cells<const W: usize>(x: &Explicit, first: usize, out: &mut [f64], over: &std::sync::atomic::AtomicBool) -> f64 {
-    let mut w = 0.0f64;
+/// [`Explicit::cell`] for `W`); returns those over `EXPLICIT_LIMIT` (or with a loss that is
+/// not a number), ascending.
+fn explicit_cells<const W: usize>(x: &Explicit, first: usize, out: &mut [f64]) -> Vec<u32> {
+    let mut over = Vec::new();
     for (e, o) in out.iter_mut().enumerate() {
         let (loss, s) = x.cell::<W>(first + e);
-        if loss > EXPLICIT_LIMIT {
-            over.store(true, std::sync::atomic::Ordering::Relaxed);
-            return loss;
-        }
         *o = s;
-        w = chunks::running_max(w, loss);
-    }
-    w
-}
-
-/// Fills `w.flow` and the in/out lists for the pressures `p`; returns whether anything flows.
-/// The cells come out in Kahn's order: the sources in cell order, then each cell when the last
-/// of its upstream cells has been visited, a visited cell's outflows in channel order.
-#[inline(never)]
-fn flow_graph(net: &Network, g: &[f64], p: &[f64], w: &mut TransportWork) -> bool {
-    let nc = net.n_cells();
-    let TransportWork { flow, out_start, out_list, out_cell, in_start, in_list, order, pending, fill_in, .. } = w;
-    flow.clear();
-    out_start.clear();
-    out_start.resize(nc + 1, 0);
-    in_start.clear();
-    in_start.resize(nc + 1, 0);
-    for (&[a, b], &g) in net.channel_cells.iter().zip(g) {
-        let dp = p[a as usize] - p[b as usize];
-        if dp != 0.0 && g > 0.0 {
-            let (u, d) = if dp > 0.0 { (a, b) } else { (b, a) };
-            flow.push((u, d, g * dp.abs()));
-            out_start[u as usize + 1] += 1;
-            in_start[d as usize + 1] += 1;
+        if !(loss <= EXPLICIT_LIMIT) {
+            over.push((first + e) as u32);
         }
     }
-    if flow.is_empty() {
-        return false;
-    }
-    crate::csr::accumulate(out_start);
-    crate::csr::accumulate(in_start);
-    let nf = flow.len();
-    out_list.resize(nf, 0);
-    out_cell.resize(nf, 0);
-    in_list.resize(nf, 0);
-    // fill from the back with the end offsets, so the lists come out in channel order
-    pending.clear();
-    pending.extend_from_slice(&out_start[1..]);
-    fill_in.clear();
-    fill_in.extend_from_slice(&in_start[1..]);
-    for (k, &(u, d, _)) in flow.iter().enumerate().rev() {
-        let (u, d) = (u as usize, d as usize);
-        pending[u] -= 1;
-        out_list[pending[u] as usize] = k as u32;
-        out_cell[pending[u] as usize] = d as u32;
-        fill_in[d] -= 1;
-        in_list[fill_in[d] as usize] = k as u32;
-    }
-    // Kahn: sources first, then every cell once all its upstream cells are done. On slices
-    // with the order written by index, so that nothing in the loop can move a vector; a
-    // cell's downstream cells are read from `out_cell`, one load instead of two on the loop's
-    // chain. Whether a cell is ready is a coin toss: each candidate is written at the tail,
-    // which moves on only when it is ready (a later one overwrites it otherwise; the slot past
-    // the last cell takes a write that nothing keeps).
-    for c in 0..nc {
-        pending[c] = in_start[c + 1] - in_start[c];
-    }
-    order.clear();
-    order.resize(nc + 1, 0);
-    let (pending, ord, outs, out_start) = (&mut pending[..nc], &mut order[..nc + 1], &out_cell[..], &out_start[..]);
-    let mut tail = 0;
-    for c in 0..nc {
-        ord[tail] = c as u32;
-        tail += (pending[c] == 0) as usize;
-    }
-    let mut head = 0;
-    while head < tail {
-        let u = ord[head] as usize;
-        head += 1;
-        for &d in &outs[out_start[u] as usize..out_start[u + 1] as usize] {
-            let left = pending[d as usize] - 1;
-            pending[d as usize] = left;
-            ord[tail] = d;
-            tail += (left == 0) as usize;
-        }
-    }
-    order.truncate(tail);
-    debug_assert_eq!(order.len(), nc, "the flow graph has no cycles (flow runs down the pressure)");
-    true
+    over
 }
 
 /// Advance the phase masses over `h` (s): `masses[pi]` per cell (kg), `mu[pi]` (Pa s), upwind
@@ -324,64 +339,11 @@ pub fn advect(
 ) -> [f64; 2] {
     let mut inflow = [0.0; 2];
     assert_eq!(fixed.len(), net.n_cells(), "fixed cells of another network");
-    let mut done = [false; 2];
+    assert_eq!(cells.start.len(), net.n_cells() + 1, "cell rows of another network");
     for (ph, m) in masses.iter_mut().enumerate() {
-        if m.iter().all(|&v| v == 0.0) {
-            done[ph] = true; // nothing of this phase anywhere (e.g. no air in a saturated specimen)
-        } else if let Some(q) = explicit(net, g, cells, p, v_eff, fixed, m, mu[ph], h, &mut w.next, &mut w.record) {
-            inflow[ph] = q;
-            done[ph] = true;
-        }
-    }
-    if done[..masses.len()].iter().all(|&d| d) || !flow_graph(net, g, p, w) {
-        return inflow;
-    }
-    let TransportWork { flow, out_start, out_list, in_start, in_list, order, carried, .. } = w;
-    carried.clear();
-    carried.resize(flow.len(), 0.0);
-    for (ph, m) in masses.iter_mut().enumerate() {
-        let mu_p = mu[ph];
-        if done[ph] {
-            continue;
-        }
-        let m: &mut [f64] = m;
-        for &u in order.iter() {
-            let u = u as usize;
-            let mut incoming = 0.0;
-            for &f in &in_list[in_start[u] as usize..in_start[u + 1] as usize] {
-                incoming += carried[f as usize];
-            }
-            let outs = &out_list[out_start[u] as usize..out_start[u + 1] as usize];
-            if fixed.is_fixed(u) {
-                // the outside gives at its own (fixed) content and takes what arrives
-                inflow[ph] -= incoming;
-                let rate = m[u] / (mu_p * v_eff[u]);
-                for &f in outs {
-                    let c = h * flow[f as usize].2 * rate;
-                    carried[f as usize] = c;
-                    inflow[ph] += c;
-                }
-                continue;
-            }
-            let have = m[u] + incoming;
-            if outs.is_empty() {
-                m[u] = have;
-                continue;
-            }
-            let mut gsum = 0.0;
-            for &f in outs {
-                gsum += flow[f as usize].2;
-            }
-            let k = h * gsum / (mu_p * v_eff[u]);
-            let stay = if have > 0.0 { have / (1.0 + k) } else { have };
-            let leave = have - stay;
-            let mut given = 0.0;
-            for (q, &f) in outs.iter().enumerate() {
-                let c = if q + 1 == outs.len() { leave - given } else { leave * (flow[f as usize].2 / gsum) };
-                given += c;
-                carried[f as usize] = c;
-            }
-            m[u] = stay;
+        // nothing of this phase anywhere (e.g. no air in a saturated specimen): nothing moves
+        if !m.iter().all(|&v| v == 0.0) {
+            inflow[ph] = update_phase(g, cells, p, v_eff, fixed, m, mu[ph], h, w);
         }
     }
     inflow
@@ -434,14 +396,16 @@ mod tests {
         assert!((water[order[0]] - total0 * (1.0 - kb(h))).abs() < 1e-14 * total0, "{} vs {}", water[order[0]], total0 * (1.0 - kb(h)));
         assert!((water[order[1]] - total0 * kb(h)).abs() < 1e-14 * total0);
         assert!((water.iter().sum::<f64>() - total0).abs() < 1e-15 * total0);
-        // large step: implicit in flow order, m' = m / (1 + k), and what left passes on
+        // large step (the bottom pore would lose 0.9): it goes implicit, m' = m / (1 + k), and
+        // what left it reaches the middle pore, explicit (empty at the start, it passes
+        // nothing on)
         full(&mut water);
         let h = 3.0 * h;
         advect(&net, &net.channel_conductance, &cells, &pr, &v, &fixed, &mut [&mut water], &[mu], h, &mut w);
         let stay = total0 / (1.0 + kb(h));
         assert!((water[order[0]] - stay).abs() < 1e-14 * total0, "{} vs {stay}", water[order[0]]);
-        let km = h * g * 1e5 / (mu * v[order[1]]);
-        assert!((water[order[1]] - (total0 - stay) / (1.0 + km)).abs() < 1e-14 * total0);
+        assert!((water[order[1]] - (total0 - stay)).abs() < 1e-14 * total0);
+        assert_eq!(water[order[2]], 0.0);
         assert!((water.iter().sum::<f64>() - total0).abs() < 1e-15 * total0);
         // any step stays positive
         full(&mut water);
@@ -477,62 +441,119 @@ mod tests {
         let g = &net.channel_conductance;
         let run = |cc: &CellChannels, h: f64| {
             let mut m = m0.clone();
-            let q = explicit(&net, g, cc, &p, &v, &fixed, &mut m, 1e-3, h, &mut Vec::new(), &mut Vec::new());
-            (q.map(f64::to_bits), m.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+            let q = update_phase(g, cc, &p, &v, &fixed, &mut m, 1e-3, h, &mut TransportWork::default());
+            (q.to_bits(), m.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
         };
-        // a step the explicit update takes, and one it refuses
+        // a step every cell takes explicitly, and one that sends most cells implicit
         let h = 1e-9;
         let (q, m) = run(&cells, h);
-        assert!(q.is_some(), "explicit at h = {h}");
         let moved = m.iter().zip(&m0).filter(|&(&a, &b)| a != b.to_bits()).count();
         assert!(moved > nc / 2, "{moved} of {nc} cells changed");
         assert_eq!((q, m), run(&plain, h));
-        assert!(run(&cells, 1e3).0.is_none() && run(&plain, 1e3).0.is_none());
+        assert_eq!(run(&cells, 1e3), run(&plain, 1e3));
+    }
+
+    /// The explicit update of cell c written out: its start mass less, in channel order, the
+    /// flux h g dp m_up / (mu V_up) of each channel (the same operations as the transport's).
+    fn explicit_mass(g: &[f64], cells: &CellChannels, p: &[f64], v: &[f64], m: &[f64], mu: f64, h: f64, c: usize) -> f64 {
+        let mut s = m[c];
+        for (k, o) in cells.of_cell(c) {
+            let dp = p[c] - p[o];
+            let r = if dp > 0.0 { m[c] / (mu * v[c]) } else { m[o] / (mu * v[o]) };
+            s -= h * g[k] * dp * r;
+        }
+        s
     }
 
     #[test]
-    fn flow_order_is_kahns_queue_over_the_channels() {
-        // triangle cells of a jittered packing (thousands of cells), pressures at random with
-        // ties (a quarter of the cells share one value, so some channels carry nothing)
-        let pk = hex_packing(12e-3, 12e-3, 0.4e-3, 0.125e-3, 0.25e-3, 0.03e-3, 1.05, &[], 7);
+    fn cells_over_the_limit_go_implicit_and_the_others_stay_explicit() {
+        // triangle cells of a jittered packing (enough cells for the parallel path), pressures
+        // at random; groups of cells (every 97th and its neighbours) a million times smaller,
+        // which would lose far more than EXPLICIT_LIMIT over the step, every other cell less
+        let pk = hex_packing(36e-3, 36e-3, 0.4e-3, 0.125e-3, 0.25e-3, 0.03e-3, 1.05, &[], 7);
         let np = sealed(0.4e-3, 0.5e-3, PoreModel::Triangle);
         let net = build_network(&pk.packing(), &np).unwrap();
-        let nc = net.n_cells();
-        assert!(nc > 1000, "{nc} cells");
+        let cells = CellChannels::of(&net);
+        let (nc, g) = (net.n_cells(), &net.channel_conductance);
+        assert!(nc >= crate::fluid::PAR_MIN, "{nc} cells");
         let mut rng = Rng(3);
-        let p: Vec<f64> = (0..nc).map(|_| if rng.f64() < 0.25 { 1e5 } else { 1e5 + 1e6 * rng.f64() }).collect();
-        let g = &net.channel_conductance;
-        let mut w = TransportWork::default();
-        assert!(flow_graph(&net, g, &p, &mut w));
-        // the reference: the flowing channels in channel order, a queue seeded with the cells
-        // that nothing flows into (ascending), a visited cell's downstream cells in channel order
-        let flows: Vec<(usize, usize)> = net
-            .channel_cells
-            .iter()
-            .zip(g)
-            .filter(|&(&[a, b], &g)| p[a as usize] != p[b as usize] && g > 0.0)
-            .map(|(&[a, b], _)| if p[a as usize] > p[b as usize] { (a as usize, b as usize) } else { (b as usize, a as usize) })
-            .collect();
-        let mut incoming = vec![0usize; nc];
-        for &(_, d) in &flows {
-            incoming[d] += 1;
-        }
-        let mut queue: std::collections::VecDeque<usize> = (0..nc).filter(|&c| incoming[c] == 0).collect();
-        let mut order = Vec::new();
-        while let Some(u) = queue.pop_front() {
-            order.push(u as u32);
-            for &(_, d) in flows.iter().filter(|f| f.0 == u) {
-                incoming[d] -= 1;
-                if incoming[d] == 0 {
-                    queue.push_back(d);
-                }
+        let p: Vec<f64> = (0..nc).map(|_| 1e5 + 1e6 * rng.f64()).collect();
+        let mut small = vec![false; nc];
+        for c in (0..nc).step_by(97) {
+            small[c] = true;
+            for (_, o) in cells.of_cell(c) {
+                small[o] = true;
             }
         }
-        assert_eq!(order.len(), nc);
-        assert!(flows.len() < net.n_channels() && flows.len() > net.n_channels() / 2, "{} of {} channels flow", flows.len(), net.n_channels());
-        assert_eq!(w.order, order);
-        // a second call reuses the scratch and gives the same order
-        assert!(flow_graph(&net, g, &p, &mut w));
-        assert_eq!(w.order, order);
+        let v: Vec<f64> = (0..nc).map(|c| if small[c] { 1e-6 } else { 1.0 } * net.cell_volume[c]).collect();
+        let fixed = FixedCells::from_flags((0..nc).map(|c| c % 211 == 5 && !small[c]).collect());
+        let mu = 1e-3;
+        let m0: Vec<f64> = v.iter().map(|&v| 1000.0 * v * (0.5 + rng.f64())).collect();
+        // each cell's loss fraction per second; h such that the largest among the others is 0.4
+        let rate = |c: usize| cells.of_cell(c).map(|(k, o)| if p[c] > p[o] { g[k] * (p[c] - p[o]) } else { 0.0 }).sum::<f64>() / (mu * v[c]);
+        let worst = (0..nc).filter(|&c| !small[c] && !fixed.is_fixed(c)).map(rate).fold(0.0, f64::max);
+        let h = 0.4 / worst;
+        let implicit: Vec<usize> = (0..nc).filter(|&c| !fixed.is_fixed(c) && h * rate(c) > EXPLICIT_LIMIT).collect();
+        let is_implicit = |c: usize| implicit.binary_search(&c).is_ok();
+        let (pr, cr) = (&p, &cells);
+        let into = |c: usize| cr.of_cell(c).filter(move |&(k, o)| pr[o] > pr[c] && g[k] > 0.0);
+        assert!(implicit.iter().all(|&c| small[c]) && implicit.len() > 100, "{} implicit cells", implicit.len());
+        let chained = implicit.iter().filter(|&&c| into(c).any(|(_, o)| is_implicit(o))).count();
+        assert!(chained > 50, "{chained} implicit cells fed by implicit ones");
+        // on one thread and on two, the same bits
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut m = m0.clone();
+                let q = advect(&net, g, &cells, &p, &v, &fixed, &mut [&mut m], &[mu], h, &mut TransportWork::default());
+                (q[0], m)
+            })
+        };
+        let (inflow, m) = run(1);
+        let bits = |(q, m): (f64, Vec<f64>)| (q.to_bits(), m.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+        assert_eq!(bits((inflow, m.clone())), bits(run(2)));
+        // mass conserved (what changed is what the fixed cells gave) and positive
+        let (before, after) = (m0.iter().sum::<f64>(), m.iter().sum::<f64>());
+        assert!(((after - before) - inflow).abs() <= 1e-14 * before, "{after} - {before} against {inflow}");
+        assert!(m.iter().all(|&x| x > 0.0));
+        // a cell fed by no implicit cell (not fixed): the explicit update, bit for bit; a fixed
+        // cell keeps its content
+        assert!(fixed.list().iter().all(|&c| m[c as usize] == m0[c as usize]));
+        let plain: Vec<usize> = (0..nc).filter(|&c| !is_implicit(c) && !fixed.is_fixed(c) && !into(c).any(|(_, o)| is_implicit(o))).collect();
+        assert!(plain.len() > nc / 2);
+        for &c in &plain {
+            assert_eq!(m[c].to_bits(), explicit_mass(g, &cells, &p, &v, &m0, mu, h, c).to_bits(), "cell {c}");
+        }
+        // an implicit cell fed by explicit cells only: backward Euler on what they sent
+        let mut checked = 0;
+        for &u in implicit.iter().filter(|&&u| !into(u).any(|(_, o)| is_implicit(o))) {
+            let sent: f64 = into(u).map(|(k, o)| h * g[k] * (p[o] - p[u]) * (m0[o] / (mu * v[o]))).sum();
+            let expect = (m0[u] + sent) / (1.0 + h * rate(u));
+            assert!((m[u] - expect).abs() <= 1e-12 * expect, "cell {u}: {} against {expect}", m[u]);
+            checked += 1;
+        }
+        assert!(checked > 20, "{checked}");
+        // an explicit cell fed by implicit cells gets what they sent: its change is its
+        // explicit outflow and inflows, the implicit ones' shares in proportion to g dp
+        let share = |u: usize, k: usize, o: usize| {
+            (m0[u] + into(u).map(|(kk, oo)| if is_implicit(oo) { 0.0 } else { h * g[kk] * (p[oo] - p[u]) * (m0[oo] / (mu * v[oo])) }).sum::<f64>() - m[u])
+                * (g[k] * (p[u] - p[o]) / (rate(u) * mu * v[u]))
+        };
+        let mut fed = 0;
+        for c in (0..nc).filter(|&c| !is_implicit(c) && !fixed.is_fixed(c) && into(c).any(|(_, o)| is_implicit(o))) {
+            // only implicit cells that are fed by explicit ones, so that `share` holds
+            if into(c).any(|(_, u)| is_implicit(u) && into(u).any(|(_, o)| is_implicit(o))) {
+                continue;
+            }
+            let mut expect = m0[c];
+            for (k, o) in cells.of_cell(c) {
+                let dp = p[c] - p[o];
+                expect -=
+                    if dp < 0.0 && is_implicit(o) { -share(o, k, c) } else { h * g[k] * dp * if dp > 0.0 { m0[c] / (mu * v[c]) } else { m0[o] / (mu * v[o]) } };
+            }
+            assert!((m[c] - expect).abs() <= 1e-9 * m0[c], "cell {c}: {} against {expect}", m[c]);
+            fed += 1;
+        }
+        assert!(fed > 20, "{fed}");
     }
 }

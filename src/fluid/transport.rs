@@ -17,7 +17,10 @@
 //!   m'_a = (m_a + sum of the inflows over h) / (1 + h k),
 //! and the mass that leaves a, (m_a + inflows) - m'_a, is split over its outflows in proportion
 //! to g dp (the last one takes the remainder). Positive for any h. An implicit cell's inflow
-//! from an explicit cell is that cell's explicit flux; from an implicit one, its share. Flow runs
+//! from an explicit or a fixed cell is that cell's explicit flux (a fixed cell's at its own
+//! content); from an implicit one, its share. An explicit cell passes on nothing of what it
+//! receives in the same interval (its outflows are those of its start-of-step content), however
+//! much an implicit cell sends it. Flow runs
 //! from higher to lower p', so the implicit cells are visited, serially, in an order where
 //! every implicit upstream cell comes first (Kahn's algorithm on the flow among them); the
 //! explicit cells they feed then add what they sent. Before 2026-12-25 one implicit cell sent
@@ -75,7 +78,7 @@ pub const EXPLICIT_LIMIT: f64 = 0.5;
 /// Scratch vectors of the transport, kept between steps (no allocation per step).
 #[derive(Default)]
 pub struct TransportWork {
-    /// New masses of the explicit update.
+    /// New masses of the phase being updated (explicit and implicit cells).
     next: Vec<f64>,
     /// Per cell [p, m / (mu V_eff)] of the explicit update.
     record: Vec<[f64; 2]>,
@@ -451,6 +454,13 @@ mod tests {
         assert!(moved > nc / 2, "{moved} of {nc} cells changed");
         assert_eq!((q, m), run(&plain, h));
         assert_eq!(run(&cells, 1e3), run(&plain, 1e3));
+        // there (ties, empty cells, fixed cells next to implicit ones) mass is conserved: what
+        // changed is what the fixed cells gave
+        let mut m = m0.clone();
+        let q = update_phase(g, &cells, &p, &v, &fixed, &mut m, 1e-3, 1e3, &mut TransportWork::default());
+        let (before, after) = (m0.iter().sum::<f64>(), m.iter().sum::<f64>());
+        assert!(((after - before) - q).abs() <= 1e-13 * before && q != 0.0, "{after} - {before} against {q}");
+        assert!(m.iter().all(|&x| x >= 0.0));
     }
 
     /// The explicit update of cell c written out: its start mass less, in channel order, the
@@ -512,6 +522,28 @@ mod tests {
         let (inflow, m) = run(1);
         let bits = |(q, m): (f64, Vec<f64>)| (q.to_bits(), m.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
         assert_eq!(bits((inflow, m.clone())), bits(run(2)));
+        // one scratch for two phases (air's viscosity sends other cells implicit) and then for
+        // a smaller network: the bits of fresh scratch each time
+        let mut w = TransportWork::default();
+        let (mut water, mut air) = (m0.clone(), m0.iter().map(|&x| 1e-3 * x).collect::<Vec<_>>());
+        let both = advect(&net, g, &cells, &p, &v, &fixed, &mut [&mut water, &mut air], &[mu, 0.1 * mu], h, &mut w);
+        let mut air_alone = m0.iter().map(|&x| 1e-3 * x).collect::<Vec<_>>();
+        let air_q = advect(&net, g, &cells, &p, &v, &fixed, &mut [&mut air_alone], &[0.1 * mu], h, &mut TransportWork::default());
+        let air_implicit = (0..nc).filter(|&c| !fixed.is_fixed(c) && 10.0 * h * rate(c) > EXPLICIT_LIMIT).count();
+        assert!(air_implicit > implicit.len(), "{air_implicit} cells implicit in air, {} in water", implicit.len());
+        assert_eq!(bits((both[0], water)), bits((inflow, m.clone())));
+        assert_eq!(bits((both[1], air)), bits((air_q[0], air_alone)));
+        let pk2 = hex_packing(12e-3, 12e-3, 0.4e-3, 0.125e-3, 0.25e-3, 0.03e-3, 1.05, &[], 8);
+        let net2 = build_network(&pk2.packing(), &np).unwrap();
+        let (cells2, n2) = (CellChannels::of(&net2), net2.n_cells());
+        let (p2, v2) = (&p[..n2], &v[..n2]);
+        let fixed2 = FixedCells::from_flags((0..n2).map(|c| fixed.is_fixed(c)).collect());
+        let small_run = |w: &mut TransportWork| {
+            let mut m = m0[..n2].to_vec();
+            let q = advect(&net2, &net2.channel_conductance, &cells2, p2, v2, &fixed2, &mut [&mut m], &[mu], h, w);
+            bits((q[0], m))
+        };
+        assert_eq!(small_run(&mut w), small_run(&mut TransportWork::default()));
         // mass conserved (what changed is what the fixed cells gave) and positive
         let (before, after) = (m0.iter().sum::<f64>(), m.iter().sum::<f64>());
         assert!(((after - before) - inflow).abs() <= 1e-14 * before, "{after} - {before} against {inflow}");

@@ -75,7 +75,8 @@ impl FixedCells {
 /// and still be updated explicitly; a cell that would lose more is updated implicitly.
 pub const EXPLICIT_LIMIT: f64 = 0.5;
 
-/// Scratch vectors of the transport, kept between steps (no allocation per step).
+/// Scratch vectors of the transport, kept between steps (no allocation per step but the short
+/// lists of the cells over the limit).
 #[derive(Default)]
 pub struct TransportWork {
     /// New masses of the phase being updated (explicit and implicit cells).
@@ -138,22 +139,23 @@ fn update_phase(
             w => crate::padded_dispatch!(w, explicit_cells(&x, q * chunks::FLUID, out)),
         }
     });
-    sweep.implicit.clear();
-    for part in over {
-        sweep.implicit.extend(part);
-    }
+    sweep.implicit = chunks::concat(over);
+    sweep.place.resize(nc, NOT_IMPLICIT);
     if !sweep.implicit.is_empty() {
         implicit_cells(&x, p, next, sweep);
+        // the explicit cells downstream of an implicit one, each made again from its start
+        // mass in channel order (a cell listed twice gets the same value twice)
+        for &d in &sweep.touched {
+            let d = d as usize;
+            next[d] = cells.of_cell(d).fold(ms[d], |s, (k, o)| s - sweep.sent(&x, k, d, o));
+        }
     }
-    // what the fixed cells gave (their content does not change); from an implicit upwind
-    // cell, what it sent
-    let sw = &*sweep;
-    let from_implicit = |k: usize, c: usize, o: usize| !sw.implicit.is_empty() && sw.place[o] != NOT_IMPLICIT && p[o] > p[c] && g[k] > 0.0;
+    // what the fixed cells gave (their content does not change)
     let mut inflow = 0.0;
     for &c in fixed.list() {
         let c = c as usize;
         for (k, o) in cells.of_cell(c) {
-            inflow += if from_implicit(k, c, o) { -sw.carried[k] } else { x.flux(k, rec[c], rec[o]) };
+            inflow += sweep.sent(&x, k, c, o);
         }
     }
     for &c in &sweep.implicit {
@@ -166,15 +168,13 @@ fn update_phase(
 /// The implicit cells `w.implicit` (ascending, none fixed or empty), each after its implicit
 /// upstream cells (Kahn's order over the flow between them): with k = h sum_out g dp /
 /// (mu V), m' = (m + inflows) / (1 + k), what leaves split over the outflows in proportion to
-/// g dp (the last one takes the remainder) into `w.carried`. An inflow from an explicit cell
-/// is its explicit flux. Then the new masses of the explicit cells downstream of an implicit
-/// one are made again with what it sent, into `next`. Leaves `w.place` set (the caller
-/// resets it).
+/// g dp (the last one takes the remainder) into `w.carried`, and their new masses into `next`.
+/// An inflow from an explicit cell is its explicit flux. Lists in `w.touched` the explicit
+/// cells they feed (to be made again with what they sent) and leaves `w.place` set (the
+/// caller sized it, and resets it).
 fn implicit_cells(x: &Explicit, p: &[f64], next: &mut [f64], w: &mut SweepWork) {
     let (cells, g, rec, ms) = (x.cells, x.g, x.rec, x.ms);
-    let nc = cells.start.len() - 1;
     let SweepWork { implicit, place, pending, order, touched, carried } = w;
-    place.resize(nc, NOT_IMPLICIT);
     carried.resize(x.g.len(), 0.0);
     for (q, &c) in implicit.iter().enumerate() {
         place[c as usize] = q as u32;
@@ -223,19 +223,16 @@ fn implicit_cells(x: &Explicit, p: &[f64], next: &mut [f64], w: &mut SweepWork) 
         next[u] = stay;
     }
     debug_assert_eq!(order.len(), implicit.len(), "the flow between implicit cells has no cycles (it runs down the pressure)");
-    // the explicit cells downstream of an implicit one, each made again from its start mass in
-    // channel order (a cell listed twice gets the same value twice)
-    for &d in touched.iter() {
-        let d = d as usize;
-        let mut s = ms[d];
-        for (k, o) in cells.of_cell(d) {
-            if place[o] != NOT_IMPLICIT && flows(k, o, d) {
-                s += carried[k];
-            } else {
-                s -= x.flux(k, rec[d], rec[o]);
-            }
-        }
-        next[d] = s;
+}
+
+impl SweepWork {
+    /// The mass cell c sends over h through channel k to cell o (negative when it receives):
+    /// what o sent when o is an implicit upwind cell, else the explicit flux. Needs `place`
+    /// set, and `carried` for the implicit cells already visited.
+    #[inline]
+    fn sent(&self, x: &Explicit, k: usize, c: usize, o: usize) -> f64 {
+        let (rc, ro) = (x.rec[c], x.rec[o]);
+        if self.place[o] != NOT_IMPLICIT && ro[0] > rc[0] && x.g[k] > 0.0 { -self.carried[k] } else { x.flux(k, rc, ro) }
     }
 }
 

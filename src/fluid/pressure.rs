@@ -97,8 +97,8 @@ pub struct Structure {
 /// preconditioner; every other unknown is a 1 x 1 block (Jacobi). Blocks are the connected
 /// sets of unknowns joined by T2T channels (the triangle cells of one pore); a set larger than
 /// `MAX_BLOCK` is cut into connected pieces of at most `MAX_BLOCK`, grown breadth-first over
-/// its T2T channels (`split_large`). Members of a block ascending; blocks listed by their
-/// smallest unknown.
+/// its T2T channels (`split_large`). Members of a block ascending; blocks listed by size
+/// class (2, 3, 4, more members), then by their smallest unknown (`Blocks::from_runs`).
 #[derive(Clone, Debug, Default)]
 pub struct Blocks {
     /// Members of each block (ascending), CSR `start`.
@@ -163,8 +163,16 @@ impl Blocks {
     }
 
     /// The blocks of the given runs of unknowns (each ascending, at least 2, the runs disjoint),
-    /// in the order given, with their entries in the row pattern `m_start` / `m_col` of n rows.
+    /// with their entries in the row pattern `m_start` / `m_col` of n rows: the runs of 2
+    /// members first, then those of 3, then 4, then the larger ones, each class in the order
+    /// given. A block's arithmetic does not depend on its place, and in this order the size
+    /// that picks the factor's and the solve's code changes at three places per pass, where in
+    /// the order given it changed from block to block, a mispredicted branch per block that
+    /// also kept the next block's divisions from starting beside this one's.
     fn from_runs<'a>(n: usize, m_start: &[u32], m_col: &[u32], runs: impl Iterator<Item = &'a [u32]>) -> Blocks {
+        let mut runs: Vec<&[u32]> = runs.collect();
+        // stable: the order given within a class
+        runs.sort_by_key(|r| r.len().min(5));
         let mut b = Blocks { start: vec![0], entry_start: vec![0], fac_start: vec![0], ..Default::default() };
         let mut local = vec![u32::MAX; n];
         for run in runs {
@@ -225,21 +233,26 @@ impl Blocks {
         let one = |k: usize, f: &mut [f64]| {
             let ids = &self.members[self.start[k] as usize..self.start[k + 1] as usize];
             let nb = ids.len();
-            for q in 0..nb {
-                f[q * nb + q] = diag[ids[q] as usize];
-            }
-            for &[li, lj, e] in &self.entries[self.entry_start[k] as usize..self.entry_start[k + 1] as usize] {
-                f[li as usize * nb + lj as usize] -= vals[e as usize];
-            }
+            let entries = &self.entries[self.entry_start[k] as usize..self.entry_start[k + 1] as usize];
             let pd = match nb {
-                2 => cholesky_n::<2>(f),
-                3 => cholesky_n::<3>(f),
-                4 => cholesky_n::<4>(f),
+                2 => factor_small::<2>(ids, entries, diag, vals, f),
+                3 => factor_small::<3>(ids, entries, diag, vals, f),
+                4 => factor_small::<4>(ids, entries, diag, vals, f),
                 _ => {
+                    for q in 0..nb {
+                        f[q * nb + q] = diag[ids[q] as usize];
+                    }
+                    for &[li, lj, e] in entries {
+                        f[li as usize * nb + lj as usize] -= vals[e as usize];
+                    }
                     let m = self.start[k] as usize..self.start[k + 1] as usize;
                     cholesky_envelope(nb, &self.env_first[m.clone()], &self.env_last[m], f)
                 }
             };
+            if pd && nb <= 4 {
+                // `factor_small` wrote L^T as well
+                return;
+            }
             if !pd {
                 // not positive definite (cannot happen for an SPD A): fall back to the diagonal
                 for q in 0..nb * nb {
@@ -295,14 +308,14 @@ impl Blocks {
         let solve = |k: usize, y: &mut [f64]| {
             let ids = &self.members[self.start[k] as usize..self.start[k + 1] as usize];
             let f = &fac[self.fac_start[k]..self.fac_start[k + 1]];
-            for (yq, &i) in y.iter_mut().zip(ids) {
-                *yq = r[i as usize];
-            }
             match ids.len() {
-                2 => block_solve_n::<2>(f, y),
-                3 => block_solve_n::<3>(f, y),
-                4 => block_solve_n::<4>(f, y),
+                2 => solve_small::<2>(ids, f, r, y),
+                3 => solve_small::<3>(ids, f, r, y),
+                4 => solve_small::<4>(ids, f, r, y),
                 nb => {
+                    for (yq, &i) in y.iter_mut().zip(ids) {
+                        *yq = r[i as usize];
+                    }
                     let m = self.start[k] as usize..self.start[k + 1] as usize;
                     block_solve_envelope(nb, &self.env_first[m.clone()], &self.env_last[m], f, y)
                 }
@@ -410,12 +423,6 @@ fn cholesky(nb: usize, f: &mut [f64]) -> bool {
     true
 }
 
-/// `cholesky` with the size a constant (for the compiler to unroll; the same operations).
-#[inline(always)]
-fn cholesky_n<const N: usize>(f: &mut [f64]) -> bool {
-    cholesky(N, &mut f[..N * N])
-}
-
 /// Forward and back substitution with a dense factor (row-major, nb x nb, A = L L^T; L in the
 /// lower triangle and its transpose in the upper, so both passes read rows): y = A^-1 y in place.
 #[inline(always)]
@@ -437,10 +444,40 @@ fn block_solve(nb: usize, f: &[f64], y: &mut [f64]) {
     }
 }
 
-/// `block_solve` with the size a constant (for the compiler to unroll; the same operations).
+/// One block of `Blocks::factor` with N members (a constant, for the compiler to unroll): A_BB
+/// from the diagonal and the block's `entries` into the zeroed `f`, its dense `cholesky`, and
+/// L^T into the whole upper triangle. The same bits as the general path, whose transpose stops
+/// at each column's envelope: past it L is +0.0 (the dense loops make +0.0 there from +0.0
+/// entries), and so is the upper triangle. False when A_BB is not positive definite.
 #[inline(always)]
-fn block_solve_n<const N: usize>(f: &[f64], y: &mut [f64]) {
-    let (f, y): (&[f64], &mut [f64; N]) = (&f[..N * N], (&mut y[..N]).try_into().unwrap());
+fn factor_small<const N: usize>(ids: &[u32], entries: &[[u32; 3]], diag: &[f64], vals: &[f64], f: &mut [f64]) -> bool {
+    let ids: &[u32; N] = ids.try_into().unwrap();
+    let f = &mut f[..N * N];
+    for q in 0..N {
+        f[q * N + q] = diag[ids[q] as usize];
+    }
+    for &[li, lj, e] in entries {
+        f[li as usize * N + lj as usize] -= vals[e as usize];
+    }
+    if !cholesky(N, f) {
+        return false;
+    }
+    for i in 0..N {
+        for q in i + 1..N {
+            f[i * N + q] = f[q * N + i];
+        }
+    }
+    true
+}
+
+/// `block_solve` of one block with N members (a constant, for the compiler to unroll; the same
+/// operations): y = A_BB^-1 r_B, gathered from `r` by the members `ids`.
+#[inline(always)]
+fn solve_small<const N: usize>(ids: &[u32], f: &[f64], r: &[f64], y: &mut [f64]) {
+    let (ids, f, y): (&[u32; N], &[f64], &mut [f64; N]) = (ids.try_into().unwrap(), &f[..N * N], (&mut y[..N]).try_into().unwrap());
+    for q in 0..N {
+        y[q] = r[ids[q] as usize];
+    }
     block_solve(N, f, y);
 }
 
@@ -1326,6 +1363,53 @@ mod tests {
         for i in 0..n {
             if member[i] == u32::MAX {
                 assert_eq!(z[i].to_bits(), jacobi[i].to_bits(), "unknown {i} outside the blocks changed");
+            }
+        }
+    }
+
+    #[test]
+    fn small_blocks_are_listed_first_and_have_the_bits_of_the_envelope_path() {
+        // runs of 5, 2, 3, 2, 4 members: listed 2, 2, 3, 4, 5, each class in the order given
+        let n = 16;
+        let chain: Vec<[u32; 2]> = (1..n as u32).map(|i| [i - 1, i]).collect();
+        let (start, col, _) = crate::csr::symmetric(n, &chain);
+        let runs: Vec<Vec<u32>> = vec![vec![0, 1, 2, 3, 4], vec![5, 6], vec![7, 8, 9], vec![10, 11], vec![12, 13, 14, 15]];
+        let bk = Blocks::from_runs(n, &start, &col, runs.iter().map(|r| &r[..]));
+        let listed: Vec<&[u32]> = (0..bk.len()).map(|k| &bk.members[bk.start[k] as usize..bk.start[k + 1] as usize]).collect();
+        assert_eq!(listed, [&runs[1][..], &runs[3], &runs[2], &runs[4], &runs[0]]);
+        // every pattern of 2-4 members (a pair present or not), against the envelope Cholesky
+        // and the transpose to each column's envelope that the larger blocks get
+        for nb in 2..=4usize {
+            let all: Vec<[u32; 2]> = (0..nb as u32).flat_map(|i| (0..i).map(move |j| [j, i])).collect();
+            for mask in 0u32..1 << all.len() {
+                let pairs: Vec<[u32; 2]> = all.iter().enumerate().filter(|&(q, _)| mask >> q & 1 == 1).map(|(_, &p)| p).collect();
+                let (start, col, src) = crate::csr::symmetric(nb, &pairs);
+                let vals: Vec<f64> = src.iter().map(|&k| 0.3 + ((k * 5 % 7) as f64) / 4.0).collect();
+                let diag: Vec<f64> = (0..nb).map(|i| 1e-3 + (start[i]..start[i + 1]).map(|e| vals[e as usize]).sum::<f64>() * (1.0 + 0.1 * i as f64)).collect();
+                let run: Vec<u32> = (0..nb as u32).collect();
+                let bk = Blocks::from_runs(nb, &start, &col, std::iter::once(&run[..]));
+                let mut fac = Vec::new();
+                bk.factor(&diag, &vals, &mut fac);
+                let mut want = vec![0.0; nb * nb];
+                for q in 0..nb {
+                    want[q * nb + q] = diag[q];
+                    for e in start[q]..start[q + 1] {
+                        want[q * nb + col[e as usize] as usize] -= vals[e as usize];
+                    }
+                }
+                assert!(cholesky_envelope(nb, &bk.env_first, &bk.env_last, &mut want));
+                for i in 0..nb {
+                    for q in i + 1..bk.env_last[i] as usize + 1 {
+                        want[i * nb + q] = want[q * nb + i];
+                    }
+                }
+                assert!(fac.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "{nb} members, pairs {pairs:?}: factors differ");
+                let r: Vec<f64> = (0..nb).map(|i| [1.5, -0.0, -2.25, 0.0][i]).collect();
+                let mut y = Vec::new();
+                bk.solve_blocks(&fac, &r, &mut y);
+                let mut x = r.clone();
+                block_solve_envelope(nb, &bk.env_first, &bk.env_last, &want, &mut x);
+                assert!(y.iter().zip(&x).all(|(a, b)| a.to_bits() == b.to_bits()), "{nb} members, pairs {pairs:?}: solutions differ");
             }
         }
     }

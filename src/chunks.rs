@@ -161,6 +161,22 @@ pub fn sum<const K: usize, S: Split>(par: bool, size: usize, data: S, f: impl Fn
     s
 }
 
+/// Asks the CPU to bring the cache line of `item` into the cache ahead of its use: a hint
+/// (SSE's `prefetcht0`, part of every x86-64 CPU, chosen at compile time), which changes no
+/// value and no result; nothing on other targets. For gathers whose addresses the hardware
+/// prefetcher cannot guess, such as a neighbouring cell's coefficients some rows ahead.
+#[inline(always)]
+pub fn prefetch<T>(item: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch reads nothing the program sees and cannot fault; the pointer is that
+    // of a live reference.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>((item as *const T).cast::<i8>());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = item;
+}
+
 /// The per-chunk lists of [`map`] joined in chunk order.
 pub fn concat<T>(parts: Vec<Vec<T>>) -> Vec<T> {
     let mut all = Vec::with_capacity(parts.iter().map(Vec::len).sum());

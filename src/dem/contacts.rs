@@ -94,6 +94,10 @@ pub fn compute(bodies: &[Body], fixed: &[PairConstants], c: &mut Interactions, t
 /// force of each of its interactions.
 type ChunkSlots<'a> = (&'a mut [u32], &'a mut [f64], &'a mut [f64], &'a mut [PairForce]);
 
+/// Interactions ahead of the current one whose particle j the kernel asks the cache for
+/// (`chunks::prefetch`).
+const BODY_AHEAD: usize = 16;
+
 /// The kernel over one chunk of interactions starting at `base`; returns its breaks in order.
 #[inline(always)]
 fn evaluate_chunk(bodies: &[Body], fixed: &[PairConstants], base: usize, slots: ChunkSlots<'_>, tan_mu: f64, dt: f64) -> Vec<Break> {
@@ -104,6 +108,11 @@ fn evaluate_chunk(bodies: &[Body], fixed: &[PairConstants], base: usize, slots: 
     let (fs, dref, out) = (&mut fs[..m], &mut dref[..m], &mut out[..m]);
     let mut any_broke = false;
     for l in 0..m {
+        // particle j of an interaction some places ahead: it sits about a row of the
+        // specimen after i, where the sequential stream of the i's has not yet reached
+        if let Some(ahead) = fixed.get(l + BODY_AHEAD) {
+            chunks::prefetch(&bodies[ahead.j as usize]);
+        }
         let pc = &fixed[l];
         let (bi, bj) = (&bodies[pc.i as usize], &bodies[pc.j as usize]);
         let (ri, rj) = (bi.r, bj.r);

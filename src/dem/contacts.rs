@@ -96,7 +96,7 @@ type ChunkSlots<'a> = (&'a mut [u32], &'a mut [f64], &'a mut [f64], &'a mut [Pai
 
 /// Interactions ahead of the current one whose particle j the kernel asks the cache for
 /// (`chunks::prefetch`).
-const BODY_AHEAD: usize = 16;
+const BODY_AHEAD: usize = 32;
 
 /// The kernel over one chunk of interactions starting at `base`; returns its breaks in order.
 #[inline(always)]

@@ -1367,6 +1367,20 @@ mod tests {
         }
     }
 
+    /// The dense matrix (row-major) of the block of all `diag.len()` unknowns of the pattern
+    /// `start` / `col` with off-diagonal values `vals`, as `Blocks::factor` fills it.
+    fn dense_block(start: &[u32], col: &[u32], vals: &[f64], diag: &[f64]) -> Vec<f64> {
+        let nb = diag.len();
+        let mut f = vec![0.0; nb * nb];
+        for q in 0..nb {
+            f[q * nb + q] = diag[q];
+            for e in start[q]..start[q + 1] {
+                f[q * nb + col[e as usize] as usize] -= vals[e as usize];
+            }
+        }
+        f
+    }
+
     #[test]
     fn small_blocks_are_listed_first_and_have_the_bits_of_the_envelope_path() {
         // runs of 5, 2, 3, 2, 4 members: listed 2, 2, 3, 4, 5, each class in the order given
@@ -1390,13 +1404,7 @@ mod tests {
                 let bk = Blocks::from_runs(nb, &start, &col, std::iter::once(&run[..]));
                 let mut fac = Vec::new();
                 bk.factor(&diag, &vals, &mut fac);
-                let mut want = vec![0.0; nb * nb];
-                for q in 0..nb {
-                    want[q * nb + q] = diag[q];
-                    for e in start[q]..start[q + 1] {
-                        want[q * nb + col[e as usize] as usize] -= vals[e as usize];
-                    }
-                }
+                let mut want = dense_block(&start, &col, &vals, &diag);
                 assert!(cholesky_envelope(nb, &bk.env_first, &bk.env_last, &mut want));
                 for i in 0..nb {
                     for q in i + 1..bk.env_last[i] as usize + 1 {
@@ -1451,13 +1459,7 @@ mod tests {
             let mut fac = Vec::new();
             bk.factor(&diag, &vals, &mut fac);
             // the dense factor of the same block
-            let mut dense = vec![0.0; nb * nb];
-            for q in 0..nb {
-                dense[q * nb + q] = diag[q];
-                for e in start[q]..start[q + 1] {
-                    dense[q * nb + col[e as usize] as usize] -= vals[e as usize];
-                }
-            }
+            let mut dense = dense_block(&start, &col, &vals, &diag);
             assert!(cholesky(nb, &mut dense));
             for i in 0..nb {
                 for q in i + 1..nb {

@@ -32,3 +32,10 @@ fn wet_two_phase() {
     check("wet", "1");
     check("wet", "2");
 }
+
+#[test]
+fn wet_triangle_cells() {
+    // the block preconditioner's path (triangle cells), which the merged-cell replays miss
+    check("wet_triangle", "1");
+    check("wet_triangle", "2");
+}

@@ -302,8 +302,8 @@ impl Blocks {
     /// y = A_BB^-1 r_B for every block B, the blocks' solutions side by side in block order
     /// (`start`; `slot` maps an unknown to its place), solved in fixed groups of `BLOCK_GROUP`
     /// blocks (in parallel on large systems; each block's arithmetic is the same in any
-    /// grouping). The common small blocks run the same function with the size a constant
-    /// (`block_solve_n`), which the compiler can unroll: the same operations in the same order.
+    /// grouping). The common small blocks run the same operations with the size a constant
+    /// (`solve_small`), which the compiler can unroll.
     fn solve_blocks(&self, fac: &[f64], r: &[f64], y: &mut Vec<f64>) {
         let solve = |k: usize, y: &mut [f64]| {
             let ids = &self.members[self.start[k] as usize..self.start[k + 1] as usize];
@@ -448,7 +448,9 @@ fn block_solve(nb: usize, f: &[f64], y: &mut [f64]) {
 /// from the diagonal and the block's `entries` into the zeroed `f`, its dense `cholesky`, and
 /// L^T into the whole upper triangle. The same bits as the general path, whose transpose stops
 /// at each column's envelope: past it L is +0.0 (the dense loops make +0.0 there from +0.0
-/// entries), and so is the upper triangle. False when A_BB is not positive definite.
+/// entries), and so is the upper triangle, since the pattern is symmetric (an entry (i, q)
+/// past column i's envelope would have its (q, i) inside it). False when A_BB is not positive
+/// definite.
 #[inline(always)]
 fn factor_small<const N: usize>(ids: &[u32], entries: &[[u32; 3]], diag: &[f64], vals: &[f64], f: &mut [f64]) -> bool {
     let ids: &[u32; N] = ids.try_into().unwrap();
@@ -1391,21 +1393,53 @@ mod tests {
         let bk = Blocks::from_runs(n, &start, &col, runs.iter().map(|r| &r[..]));
         let listed: Vec<&[u32]> = (0..bk.len()).map(|k| &bk.members[bk.start[k] as usize..bk.start[k + 1] as usize]).collect();
         assert_eq!(listed, [&runs[1][..], &runs[3], &runs[2], &runs[4], &runs[0]]);
+        // many runs of each class, given from the highest unknown down: each class keeps that
+        // order (a sort that is not stable scrambles it)
+        let n = 600;
+        let chain: Vec<[u32; 2]> = (1..n as u32).map(|i| [i - 1, i]).collect();
+        let (start, col, _) = crate::csr::symmetric(n, &chain);
+        let mut runs: Vec<Vec<u32>> = Vec::new();
+        let mut i = n as u32;
+        for k in 0.. {
+            let len = [2, 3, 2, 5, 4, 2, 3][k % 7];
+            if i < len {
+                break;
+            }
+            i -= len;
+            runs.push((i..i + len).collect());
+        }
+        let bk = Blocks::from_runs(n, &start, &col, runs.iter().map(|r| &r[..]));
+        let listed: Vec<&[u32]> = (0..bk.len()).map(|k| &bk.members[bk.start[k] as usize..bk.start[k + 1] as usize]).collect();
+        let mut want: Vec<&[u32]> = Vec::new();
+        for class in [2, 3, 4, 5] {
+            want.extend(runs.iter().filter(|r| r.len().min(5) == class).map(|r| &r[..]));
+        }
+        assert_eq!(listed, want);
         // every pattern of 2-4 members (a pair present or not), against the envelope Cholesky
-        // and the transpose to each column's envelope that the larger blocks get
+        // and the transpose to each column's envelope that the larger blocks get; each also
+        // with a diagonal far too small for its couplings (not positive definite: the diagonal
+        // fallback, Jacobi on the block)
         for nb in 2..=4usize {
             let all: Vec<[u32; 2]> = (0..nb as u32).flat_map(|i| (0..i).map(move |j| [j, i])).collect();
-            for mask in 0u32..1 << all.len() {
+            for (mask, definite) in (0u32..1 << all.len()).flat_map(|m| [(m, true), (m, false)]) {
                 let pairs: Vec<[u32; 2]> = all.iter().enumerate().filter(|&(q, _)| mask >> q & 1 == 1).map(|(_, &p)| p).collect();
                 let (start, col, src) = crate::csr::symmetric(nb, &pairs);
                 let vals: Vec<f64> = src.iter().map(|&k| 0.3 + ((k * 5 % 7) as f64) / 4.0).collect();
-                let diag: Vec<f64> = (0..nb).map(|i| 1e-3 + (start[i]..start[i + 1]).map(|e| vals[e as usize]).sum::<f64>() * (1.0 + 0.1 * i as f64)).collect();
+                let row_sum = |i: usize| (start[i]..start[i + 1]).map(|e| vals[e as usize]).sum::<f64>();
+                let diag: Vec<f64> = (0..nb).map(|i| if definite { 1e-3 + row_sum(i) * (1.0 + 0.1 * i as f64) } else { 1e-3 + 1e-3 * row_sum(i) }).collect();
                 let run: Vec<u32> = (0..nb as u32).collect();
                 let bk = Blocks::from_runs(nb, &start, &col, std::iter::once(&run[..]));
                 let mut fac = Vec::new();
                 bk.factor(&diag, &vals, &mut fac);
                 let mut want = dense_block(&start, &col, &vals, &diag);
-                assert!(cholesky_envelope(nb, &bk.env_first, &bk.env_last, &mut want));
+                let pd = cholesky_envelope(nb, &bk.env_first, &bk.env_last, &mut want);
+                assert_eq!(pd, definite || pairs.is_empty(), "{nb} members, pairs {pairs:?}");
+                if !pd {
+                    want.fill(0.0);
+                    for q in 0..nb {
+                        want[q * nb + q] = diag[q].sqrt();
+                    }
+                }
                 for i in 0..nb {
                     for q in i + 1..bk.env_last[i] as usize + 1 {
                         want[i * nb + q] = want[q * nb + i];

@@ -164,7 +164,9 @@ pub fn sum<const K: usize, S: Split>(par: bool, size: usize, data: S, f: impl Fn
 /// Asks the CPU to bring the cache line of `item` into the cache ahead of its use: a hint
 /// (SSE's `prefetcht0`, part of every x86-64 CPU, chosen at compile time), which changes no
 /// value and no result; nothing on other targets. For gathers whose addresses the hardware
-/// prefetcher cannot guess, such as a neighbouring cell's coefficients some rows ahead.
+/// prefetcher cannot guess, such as particle j of an interaction some places ahead in the
+/// contact kernel (where the records are out of the cache; where they are in it, a prefetch
+/// only costs: docs/performance.md, "The preconditioner's blocks by size").
 #[inline(always)]
 pub fn prefetch<T>(item: &T) {
     #[cfg(target_arch = "x86_64")]

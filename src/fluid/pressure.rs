@@ -239,12 +239,7 @@ impl Blocks {
                 3 => factor_small::<3>(ids, entries, diag, vals, f),
                 4 => factor_small::<4>(ids, entries, diag, vals, f),
                 _ => {
-                    for q in 0..nb {
-                        f[q * nb + q] = diag[ids[q] as usize];
-                    }
-                    for &[li, lj, e] in entries {
-                        f[li as usize * nb + lj as usize] -= vals[e as usize];
-                    }
+                    fill_block(nb, ids, entries, diag, vals, f);
                     let m = self.start[k] as usize..self.start[k + 1] as usize;
                     cholesky_envelope(nb, &self.env_first[m.clone()], &self.env_last[m], f)
                 }
@@ -444,6 +439,18 @@ fn block_solve(nb: usize, f: &[f64], y: &mut [f64]) {
     }
 }
 
+/// A_BB of a block of nb members `ids` into the zeroed `f` (row-major): the diagonal, then the
+/// block's `entries` (local row, local column, entry of `vals`) subtracted.
+#[inline(always)]
+fn fill_block(nb: usize, ids: &[u32], entries: &[[u32; 3]], diag: &[f64], vals: &[f64], f: &mut [f64]) {
+    for q in 0..nb {
+        f[q * nb + q] = diag[ids[q] as usize];
+    }
+    for &[li, lj, e] in entries {
+        f[li as usize * nb + lj as usize] -= vals[e as usize];
+    }
+}
+
 /// One block of `Blocks::factor` with N members (a constant, for the compiler to unroll): A_BB
 /// from the diagonal and the block's `entries` into the zeroed `f`, its dense `cholesky`, and
 /// L^T into the whole upper triangle. The same bits as the general path, whose transpose stops
@@ -453,14 +460,8 @@ fn block_solve(nb: usize, f: &[f64], y: &mut [f64]) {
 /// definite.
 #[inline(always)]
 fn factor_small<const N: usize>(ids: &[u32], entries: &[[u32; 3]], diag: &[f64], vals: &[f64], f: &mut [f64]) -> bool {
-    let ids: &[u32; N] = ids.try_into().unwrap();
-    let f = &mut f[..N * N];
-    for q in 0..N {
-        f[q * N + q] = diag[ids[q] as usize];
-    }
-    for &[li, lj, e] in entries {
-        f[li as usize * N + lj as usize] -= vals[e as usize];
-    }
+    let (ids, f): (&[u32; N], &mut [f64]) = (ids.try_into().unwrap(), &mut f[..N * N]);
+    fill_block(N, ids, entries, diag, vals, f);
     if !cholesky(N, f) {
         return false;
     }

@@ -30,6 +30,7 @@ pub mod files;
 pub mod fluid;
 pub mod grid;
 pub mod interrupt;
+pub mod lanes;
 pub mod output;
 pub mod permeameter;
 pub mod pipeline;

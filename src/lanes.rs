@@ -64,6 +64,16 @@ mod imp {
     // is enabled in every x86-64 build (the target's baseline; `cfg` above).
     use std::arch::x86_64::*;
 
+    /// Lane-wise binary operations, each one SSE2 instruction.
+    macro_rules! binary {
+        ($($f:ident $op:ident),*) => {
+            $(#[inline(always)]
+            pub(super) fn $f(self, o: F2) -> F2 {
+                F2(unsafe { $op(self.0, o.0) })
+            })*
+        };
+    }
+
     /// Two f64 lanes in an SSE2 register; lane 0 is the first item.
     #[derive(Clone, Copy, Debug)]
     pub struct F2(pub(super) __m128d);
@@ -98,22 +108,7 @@ mod imp {
         pub fn hi(self) -> f64 {
             unsafe { _mm_cvtsd_f64(_mm_unpackhi_pd(self.0, self.0)) }
         }
-        #[inline(always)]
-        pub(super) fn add(self, o: F2) -> F2 {
-            F2(unsafe { _mm_add_pd(self.0, o.0) })
-        }
-        #[inline(always)]
-        pub(super) fn sub(self, o: F2) -> F2 {
-            F2(unsafe { _mm_sub_pd(self.0, o.0) })
-        }
-        #[inline(always)]
-        pub(super) fn mul(self, o: F2) -> F2 {
-            F2(unsafe { _mm_mul_pd(self.0, o.0) })
-        }
-        #[inline(always)]
-        pub(super) fn div(self, o: F2) -> F2 {
-            F2(unsafe { _mm_div_pd(self.0, o.0) })
-        }
+        binary!(add _mm_add_pd, sub _mm_sub_pd, mul _mm_mul_pd, div _mm_div_pd);
         #[inline(always)]
         pub(super) fn sqrt(self) -> F2 {
             F2(unsafe { _mm_sqrt_pd(self.0) })
@@ -277,43 +272,26 @@ mod imp {
 
 pub use imp::{F2, M2};
 
-impl Add for F2 {
-    type Output = F2;
-    #[inline(always)]
-    fn add(self, o: F2) -> F2 {
-        F2::add(self, o)
-    }
+/// The operators of two lanes, each the lane-wise operation of `imp`.
+macro_rules! lane_ops {
+    ($($op:ident $f:ident),*) => {
+        $(impl $op for F2 {
+            type Output = F2;
+            #[inline(always)]
+            fn $f(self, o: F2) -> F2 {
+                F2::$f(self, o)
+            }
+        })*
+    };
 }
 
-impl Sub for F2 {
-    type Output = F2;
-    #[inline(always)]
-    fn sub(self, o: F2) -> F2 {
-        F2::sub(self, o)
-    }
-}
+lane_ops!(Add add, Sub sub, Mul mul, Div div);
 
 impl Neg for F2 {
     type Output = F2;
     #[inline(always)]
     fn neg(self) -> F2 {
         F2::neg(self)
-    }
-}
-
-impl Div for F2 {
-    type Output = F2;
-    #[inline(always)]
-    fn div(self, o: F2) -> F2 {
-        F2::div(self, o)
-    }
-}
-
-impl Mul for F2 {
-    type Output = F2;
-    #[inline(always)]
-    fn mul(self, o: F2) -> F2 {
-        F2::mul(self, o)
     }
 }
 

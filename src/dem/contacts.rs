@@ -84,13 +84,26 @@ pub fn pack_constants(c: &Interactions, out: &mut Vec<PairConstants>) {
 /// writes `out[k]`, updates kinds, shear forces and references in place; returns the bonds
 /// that broke, in interaction order.
 pub fn compute(bodies: &[Body], fixed: &[PairConstants], c: &mut Interactions, tan_mu: f64, dt: f64, out: &mut Vec<PairForce>) -> Vec<Break> {
+    compute_with::<true>(bodies, fixed, c, tan_mu, dt, out)
+}
+
+/// [`compute`] with bond pairs in two lanes (`PAIRS`) or one interaction at a time: the same
+/// bits (the tests compare them).
+fn compute_with<const PAIRS: bool>(
+    bodies: &[Body],
+    fixed: &[PairConstants],
+    c: &mut Interactions,
+    tan_mu: f64,
+    dt: f64,
+    out: &mut Vec<PairForce>,
+) -> Vec<Break> {
     let n = c.len();
     assert_eq!(fixed.len(), n, "the packed constants do not match the interaction list");
     out.resize(n, [0.0; 4]);
     let slots = (&mut c.kind[..], &mut c.shear_force[..], &mut c.d_ref[..], &mut out[..]);
     let breaks: Vec<Vec<Break>> = chunks::map(true, chunks::DEM, slots, |ch, slots| {
         let _span = crate::spans::chunk("contacts", ch);
-        evaluate_chunk::<true>(bodies, fixed, ch * chunks::DEM, slots, tan_mu, dt)
+        evaluate_chunk::<PAIRS>(bodies, fixed, ch * chunks::DEM, slots, tan_mu, dt)
     });
     chunks::concat(breaks)
 }
@@ -107,7 +120,7 @@ const BODY_AHEAD: usize = 32;
 /// Two intact bonds side by side (most pairs of the list) go through [`bond_pair`], their
 /// arithmetic in two lanes; everything else, and a pair of bonds of which one breaks now, goes
 /// interaction by interaction ([`one`]). The same bits either way (`PAIRS` = false is the
-/// one-at-a-time kernel, for the test that says so).
+/// one-at-a-time kernel, for the test that says so: [`compute_with`]).
 #[inline(always)]
 fn evaluate_chunk<const PAIRS: bool>(bodies: &[Body], fixed: &[PairConstants], base: usize, slots: ChunkSlots<'_>, tan_mu: f64, dt: f64) -> Vec<Break> {
     let (kind, fs, dref, out) = slots;
@@ -195,7 +208,6 @@ struct Trial<L> {
     f_s: L,
 }
 
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn trial<L: Lanes>(m: Motion<L>, d: L, dref: L, kn: L, ks: L, fs: L, dt: L) -> Trial<L> {
     let inv = L::splat(1.0) / d;
@@ -252,9 +264,8 @@ fn bond_pair(bodies: &[Body], pc: &[PairConstants], fs: &mut [f64], dref: &[f64]
     let m = Motion::of2(&bodies[p0.i as usize], &bodies[p0.j as usize], &bodies[p1.i as usize], &bodies[p1.j as usize]);
     let d = (m.dx * m.dx + m.dy * m.dy).sqrt();
     let t = trial(m, d, F2::load(dref), F2::new(p0.kn, p1.kn), F2::new(p0.ks, p1.ks), F2::load(fs), F2::splat(dt));
-    // `bond_law`'s tests of an intact bond
-    let tension = t.f_n.lt(F2::new(-p0.tensile_limit, -p1.tensile_limit));
-    let shear = t.f_s.abs().gt(F2::new(p0.shear_limit, p1.shear_limit) + t.f_n * F2::splat(tan_mu));
+    let limits = (F2::new(p0.tensile_limit, p1.tensile_limit), F2::new(p0.shear_limit, p1.shear_limit));
+    let (tension, shear) = break_tests(t.f_n, t.f_s, limits.0, limits.1, F2::splat(tan_mu));
     if tension.or(shear).any() {
         return false;
     }
@@ -298,6 +309,14 @@ fn touching(kind: &mut u32, d2: f64, touch: f64, dref: &mut f64, fs: &mut f64) -
     Some(kd)
 }
 
+/// The break tests of an intact bond with trial forces F_n, F_s [N] and strengths T R^2,
+/// C R^2 [N]: (tension, F_n < -T R^2; shear, |F_s| > C R^2 + F_n tan(mu)), for one bond or two
+/// (a bond failing both breaks in tension).
+#[inline(always)]
+fn break_tests<L: Lanes>(f_n: L, f_s: L, tensile_limit: L, shear_limit: L, tan_mu: L) -> (L::Mask, L::Mask) {
+    (f_n.lt(-tensile_limit), f_s.abs().gt(shear_limit + f_n * tan_mu))
+}
+
 /// The cohesive-frictional law on the trial forces F_n, F_s [N] of kind `kd`: an intact bond
 /// breaks for good in tension (F_n < -T R^2) or shear (|F_s| > C R^2 + F_n tan(mu)); anything
 /// not a bond carries no tension and |F_s| <= F_n tan(mu). Returns (kind, F_n, F_s, the mode
@@ -306,10 +325,11 @@ fn touching(kind: &mut u32, d2: f64, touch: f64, dref: &mut f64, fs: &mut f64) -
 fn bond_law(kd: u32, f_n: f64, f_s: f64, tensile_limit: f64, shear_limit: f64, tan_mu: f64) -> (u32, f64, f64, Option<BreakMode>) {
     let (mut kd, mut f_n, mut f_s, mut mode) = (kd, f_n, f_s, None);
     if kd == Kind::Bond as u32 {
-        if f_n < -tensile_limit {
+        let (tension, shear) = break_tests(f_n, f_s, tensile_limit, shear_limit, tan_mu);
+        if tension {
             kd = Kind::Broken as u32;
             mode = Some(BreakMode::Tension);
-        } else if f_s.abs() > shear_limit + f_n * tan_mu {
+        } else if shear {
             kd = Kind::Broken as u32;
             mode = Some(BreakMode::Shear);
         }
@@ -421,19 +441,12 @@ mod tests {
         pack_constants(&c, &mut fixed);
         let (tan_mu, dt) = (0.5, 1e-6);
         let run = |paired: bool| {
-            let mut c = c.clone();
-            let mut out = vec![[0.0; 4]; c.len()];
-            let mut breaks = Vec::new();
-            let n = c.len();
-            for base in (0..n).step_by(chunks::DEM) {
-                let e = (base + chunks::DEM).min(n);
-                let slots = (&mut c.kind[base..e], &mut c.shear_force[base..e], &mut c.d_ref[base..e], &mut out[base..e]);
-                breaks.extend(if paired {
-                    evaluate_chunk::<true>(&bodies, &fixed, base, slots, tan_mu, dt)
-                } else {
-                    evaluate_chunk::<false>(&bodies, &fixed, base, slots, tan_mu, dt)
-                });
-            }
+            let (mut c, mut out) = (c.clone(), Vec::new());
+            let breaks = if paired {
+                compute(&bodies, &fixed, &mut c, tan_mu, dt, &mut out)
+            } else {
+                compute_with::<false>(&bodies, &fixed, &mut c, tan_mu, dt, &mut out)
+            };
             (c, out, breaks)
         };
         let (c1, out1, b1) = run(true);

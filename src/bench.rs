@@ -8,11 +8,20 @@
 //! (its share of the step is printed beside it); "total" uses the sum of the stage timers, i.e.
 //! the step without output. With one thread the process CPU time is reported too: on a shared
 //! machine a wall time longer than the CPU time means the process waited for a core.
+//!
+//! With several thread counts (`--threads 1,2`) each count gets its own pool and its own copy
+//! of the scene, and the copies take turns: the timed steps are cut into [`ROUNDS`] rounds,
+//! and in each round every count advances its copy by one block of steps (the order reversed
+//! every other round). A machine whose speed drifts over minutes (a shared virtual machine)
+//! then slows every count alike, and the rate of each count over the first one (`scaling`) is
+//! taken from the same minutes; the spread of the per-round ratios says how far to trust it.
+//! At the end every copy must hold the same state hash (the thread count changes no bit), or
+//! the bench fails.
 
 use crate::builders;
 use crate::error::{Error, Result};
 use crate::profile::{Machine, process_cpu_seconds};
-use crate::run::{Job, with_threads};
+use crate::run::Job;
 use crate::scene::Scene;
 use std::time::Instant;
 
@@ -21,8 +30,9 @@ use std::time::Instant;
 pub struct BenchOptions {
     /// Target particle count of the standard scene.
     pub size: usize,
-    /// Worker threads (0 = all cores).
-    pub threads: usize,
+    /// Worker threads (0 = all cores), one run of each count; with more than one, the runs
+    /// take turns (module header) and the rates are compared with the first count's.
+    pub threads: Vec<usize>,
     /// Timed steps; None = enough for about 2e7 particle-steps (at least 20).
     pub steps: Option<u64>,
     /// Steps taken before timing (into the loading: contacts form, a few bonds break).
@@ -34,7 +44,7 @@ pub struct BenchOptions {
 
 impl Default for BenchOptions {
     fn default() -> Self {
-        BenchOptions { size: 17_120, threads: 1, steps: None, warmup: 200, dry: true, wet: true, seed: 42 }
+        BenchOptions { size: 17_120, threads: vec![1], steps: None, warmup: 200, dry: true, wet: true, seed: 42 }
     }
 }
 
@@ -68,50 +78,153 @@ pub struct SceneResult {
     /// Million particle-steps per second of the step (stage timers).
     pub mps: f64,
     pub stages: Vec<StageRate>,
+    /// The state hash after the timed steps (the same for every thread count and build that
+    /// computes the same bits).
+    pub state_hash: String,
 }
 
-/// Builds, warms up and times one standard scene.
-pub fn bench_scene(o: &BenchOptions, wet: bool) -> Result<SceneResult> {
+/// Timed steps per round when several thread counts take turns: [`ROUNDS`] rounds.
+pub const ROUNDS: u64 = 10;
+
+/// The rate of one thread count over the first count's, on one scene.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Scaling {
+    pub kind: String,
+    /// The first count (the base) and this one.
+    pub base_threads: usize,
+    pub threads: usize,
+    /// Rate (stage timers) over the base's rate, over all timed steps [-].
+    pub speedup: f64,
+    /// The same ratio per round: smallest, median and largest [-].
+    pub round_min: f64,
+    pub round_median: f64,
+    pub round_max: f64,
+    pub rounds: usize,
+}
+
+/// One copy of the scene on its own pool, and what its timed steps took.
+struct Timed {
+    pool: rayon::ThreadPool,
+    job: Job,
+    setup_seconds: f64,
+    /// Per stage: seconds over the timed steps, in the order the stages were first timed.
+    stages: Vec<(String, f64)>,
+    wall_seconds: f64,
+    cpu_seconds: f64,
+    /// Stage-timer seconds of each round.
+    rounds: Vec<f64>,
+}
+
+/// Builds, warms up and times one standard scene on every thread count of `o` (module
+/// header): one result per count, and the scaling of each count after the first.
+pub fn bench_scene(o: &BenchOptions, wet: bool) -> Result<(Vec<SceneResult>, Vec<Scaling>)> {
+    if o.threads.is_empty() {
+        return Err(Error::input("bench: no thread count given"));
+    }
     let text = builders::standard_scene_text(o.size, wet, o.seed);
     let scene = Scene::parse(&text, "standard scene")?;
-    with_threads(o.threads, || -> Result<SceneResult> {
+    let mut runs = Vec::new();
+    for &t in &o.threads {
+        let pool = crate::awake::pool(t).map_err(|e| Error::input(format!("--threads {t}: {e}")))?;
         let t0 = Instant::now();
-        let mut job = Job::start(scene, text.clone())?;
-        job.advance(Some(o.warmup), |_| {})?;
+        let job = pool.install(|| -> Result<Job> {
+            let mut job = Job::start(scene.clone(), text.clone())?;
+            job.advance(Some(o.warmup), |_| {})?;
+            Ok(job)
+        })?;
         let setup_seconds = t0.elapsed().as_secs_f64();
-        let n = job.state.particles.len();
-        let steps = o.steps.unwrap_or(((2.0e7 / n as f64).ceil() as u64).max(20));
-        let before = job.pipeline.timers.clone();
-        let (w0, c0) = (Instant::now(), process_cpu_seconds());
-        let stop = job.advance(Some(o.warmup + steps), |_| {})?;
-        let (wall_seconds, cpu_seconds) = (w0.elapsed().as_secs_f64(), process_cpu_seconds() - c0);
-        let done = job.state.counters.step - o.warmup;
-        if done == 0 {
-            return Err(Error::check(format!("bench: the standard scene stopped during the warm-up ({stop:?})")));
+        runs.push(Timed { pool, job, setup_seconds, stages: Vec::new(), wall_seconds: 0.0, cpu_seconds: 0.0, rounds: Vec::new() });
+    }
+    let n = runs[0].job.state.particles.len();
+    let steps = o.steps.unwrap_or(((2.0e7 / n as f64).ceil() as u64).max(20));
+    // one block of all the steps for one count; ROUNDS blocks (or one a step) for several
+    let rounds = if runs.len() == 1 { 1 } else { ROUNDS.min(steps) };
+    for r in 0..rounds {
+        let until = o.warmup + steps * (r + 1) / rounds;
+        let order: Vec<usize> = if r % 2 == 0 { (0..runs.len()).collect() } else { (0..runs.len()).rev().collect() };
+        for k in order {
+            let run = &mut runs[k];
+            let before = run.job.pipeline.timers.clone();
+            let (w0, c0) = (Instant::now(), process_cpu_seconds());
+            let job = &mut run.job;
+            run.pool.install(|| job.advance(Some(until), |_| {}))?;
+            run.wall_seconds += w0.elapsed().as_secs_f64();
+            run.cpu_seconds += process_cpu_seconds() - c0;
+            let mut round = 0.0;
+            for (st, t) in &run.job.pipeline.timers.seconds {
+                let dt = t - before.seconds.iter().find(|e| e.0 == *st).map_or(0.0, |e| e.1);
+                round += dt;
+                match run.stages.iter_mut().find(|e| e.0 == st.name()) {
+                    Some(e) => e.1 += dt,
+                    None => run.stages.push((st.name().to_string(), dt)),
+                }
+            }
+            run.rounds.push(round);
         }
-        let work = n as f64 * done as f64;
-        let mut stages = Vec::new();
-        for (st, t) in &job.pipeline.timers.seconds {
-            let t0 = before.seconds.iter().find(|e| e.0 == *st).map_or(0.0, |e| e.1);
-            stages.push((st.name().to_string(), t - t0));
-        }
-        let step_seconds: f64 = stages.iter().map(|s| s.1).sum();
-        let stages =
-            stages.into_iter().map(|(stage, s)| StageRate { stage, seconds: s, mps: work / s.max(1e-12) * 1e-6, share: s / step_seconds.max(1e-12) }).collect();
-        Ok(SceneResult {
-            kind: if wet { "wet" } else { "dry" }.into(),
-            particles: n,
-            interactions: job.state.interactions.len(),
-            threads: rayon::current_num_threads(),
-            steps: done,
-            setup_seconds,
-            step_seconds,
-            wall_seconds,
-            cpu_seconds,
-            mps: work / step_seconds.max(1e-12) * 1e-6,
-            stages,
+    }
+    let done = runs[0].job.state.counters.step - o.warmup;
+    if done == 0 {
+        return Err(Error::check("bench: the standard scene stopped during the warm-up".to_string()));
+    }
+    let hash = runs[0].job.state.hash();
+    if let Some(r) = runs.iter().find(|r| r.job.state.hash() != hash) {
+        return Err(Error::check(format!(
+            "bench: the {} scene on {} threads ended at state {} against {} on {}: the thread count changed the result",
+            if wet { "wet" } else { "dry" },
+            r.pool.current_num_threads(),
+            &r.job.state.hash()[..12],
+            &hash[..12],
+            runs[0].pool.current_num_threads()
+        )));
+    }
+    let work = n as f64 * done as f64;
+    let kind = if wet { "wet" } else { "dry" };
+    let results: Vec<SceneResult> = runs
+        .iter()
+        .map(|r| {
+            let step_seconds: f64 = r.stages.iter().map(|s| s.1).sum();
+            let stages = r
+                .stages
+                .iter()
+                .map(|(stage, s)| StageRate { stage: stage.clone(), seconds: *s, mps: work / s.max(1e-12) * 1e-6, share: s / step_seconds.max(1e-12) })
+                .collect();
+            SceneResult {
+                kind: kind.into(),
+                particles: n,
+                interactions: r.job.state.interactions.len(),
+                threads: r.pool.current_num_threads(),
+                steps: done,
+                setup_seconds: r.setup_seconds,
+                step_seconds,
+                wall_seconds: r.wall_seconds,
+                cpu_seconds: r.cpu_seconds,
+                mps: work / step_seconds.max(1e-12) * 1e-6,
+                stages,
+                state_hash: hash.clone(),
+            }
         })
-    })?
+        .collect();
+    let base = &runs[0];
+    let scaling = runs[1..]
+        .iter()
+        .zip(&results[1..])
+        .map(|(r, res)| {
+            // the base's time over this count's, round by round (the same steps in both)
+            let mut ratios: Vec<f64> = base.rounds.iter().zip(&r.rounds).map(|(b, t)| b / t.max(1e-12)).collect();
+            ratios.sort_by(f64::total_cmp);
+            Scaling {
+                kind: kind.into(),
+                base_threads: results[0].threads,
+                threads: res.threads,
+                speedup: res.mps / results[0].mps.max(1e-12),
+                round_min: ratios[0],
+                round_median: ratios[ratios.len() / 2],
+                round_max: ratios[ratios.len() - 1],
+                rounds: ratios.len(),
+            }
+        })
+        .collect();
+    Ok((results, scaling))
 }
 
 /// Everything `mesofrac bench` measured.
@@ -121,23 +234,35 @@ pub struct BenchReport {
     pub version: String,
     pub size: usize,
     pub scenes: Vec<SceneResult>,
+    /// With several thread counts: each count's rate over the first's, per scene.
+    pub scaling: Vec<Scaling>,
 }
 
-/// Runs the bench; `on_scene` sees each scene as soon as it is timed.
-pub fn bench(o: &BenchOptions, mut on_scene: impl FnMut(&SceneResult) -> Result<()>) -> Result<BenchReport> {
+/// Runs the bench; `on_scene` sees each scene's results (one per thread count) and scaling as
+/// soon as they are timed.
+pub fn bench(o: &BenchOptions, mut on_scene: impl FnMut(&[SceneResult], &[Scaling]) -> Result<()>) -> Result<BenchReport> {
     if o.size < 1000 {
         return Err(Error::input(format!("--size {}; allowed: at least 1000 particles", o.size)));
     }
     let machine = Machine::detect();
-    let mut scenes = Vec::new();
+    let (mut scenes, mut scaling) = (Vec::new(), Vec::new());
     for wet in [false, true] {
         if (wet && o.wet) || (!wet && o.dry) {
-            let r = bench_scene(o, wet)?;
-            on_scene(&r)?;
-            scenes.push(r);
+            let (r, s) = bench_scene(o, wet)?;
+            on_scene(&r, &s)?;
+            scenes.extend(r);
+            scaling.extend(s);
         }
     }
-    Ok(BenchReport { machine, version: env!("CARGO_PKG_VERSION").into(), size: o.size, scenes })
+    Ok(BenchReport { machine, version: env!("CARGO_PKG_VERSION").into(), size: o.size, scenes, scaling })
+}
+
+/// The line of one count's scaling.
+pub fn render_scaling(s: &Scaling) -> String {
+    format!(
+        "{} scene: {} threads run {:.2}x the rate of {} (per round {:.2}-{:.2}, median {:.2}, {} rounds); the same state hash at the end",
+        s.kind, s.threads, s.speedup, s.base_threads, s.round_min, s.round_max, s.round_median, s.rounds
+    )
 }
 
 /// The human-readable table of one scene.

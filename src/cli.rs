@@ -28,9 +28,10 @@ pub enum Cmd {
         /// Particles of the standard scene (about; at least 1000).
         #[arg(long, value_name = "N", default_value_t = 17_120)]
         size: usize,
-        /// Worker threads (0 = all cores).
-        #[arg(long, default_value_t = 1)]
-        threads: usize,
+        /// Worker threads (0 = all cores); a comma-separated list (e.g. 1,2) times each count
+        /// in turns and reports each one's rate over the first's.
+        #[arg(long, default_value = "1")]
+        threads: String,
         /// Timed steps (default: about 2e7 particle-steps, at least 20).
         #[arg(long)]
         steps: Option<u64>,
@@ -301,6 +302,7 @@ fn dispatch(cli: Cli) -> Result<i32> {
             if steps == Some(0) {
                 return Err(Error::input("--steps 0; allowed: at least 1 timed step"));
             }
+            let threads = thread_counts("--threads", &threads)?;
             let o = crate::bench::BenchOptions { size, threads, steps, warmup, dry: !wet_only, wet: !dry_only, ..Default::default() };
             bench(&o)
         }
@@ -477,11 +479,29 @@ fn list(opt: &str, text: Option<&str>, default: &[usize]) -> Result<Vec<usize>> 
     Ok(v)
 }
 
+/// `--threads` of bench: one count (0 = all cores), or a comma-separated list of counts > 0
+/// without repeats; exit 2 naming the option.
+fn thread_counts(opt: &str, text: &str) -> Result<Vec<usize>> {
+    if let Ok(t) = text.trim().parse::<usize>() {
+        return Ok(vec![t]);
+    }
+    let v = list(opt, Some(text), &[])?;
+    if (1..v.len()).any(|k| v[..k].contains(&v[k])) {
+        return Err(Error::input(format!("{opt} {text}; allowed: each count once")));
+    }
+    Ok(v)
+}
+
 fn bench(o: &crate::bench::BenchOptions) -> Result<i32> {
     let m = crate::profile::Machine::detect();
     outln!("machine: {} ({} cores, load average {:.2})", m.cpu_model, m.cores, m.load_average);
-    let report = crate::bench::bench(o, |r| {
-        outp!("{}", crate::bench::render_scene(r));
+    let report = crate::bench::bench(o, |r, s| {
+        for r in r {
+            outp!("{}", crate::bench::render_scene(r));
+        }
+        for s in s {
+            outln!("{}", crate::bench::render_scaling(s));
+        }
         Ok(())
     })?;
     outln!("{}", serde_json::to_string(&report).map_err(|e| Error::check(e.to_string()))?);

@@ -90,3 +90,36 @@ fn bench_prints_stage_rates_machine_and_a_json_line() {
     let share: f64 = s["stages"].as_array().unwrap().iter().map(|x| x["share"].as_f64().unwrap()).sum();
     assert!((share - 1.0).abs() < 1e-9, "stage shares sum to {share}");
 }
+
+#[test]
+fn bench_on_two_thread_counts_takes_turns_and_compares_their_rates() {
+    let o = mesofrac(&["bench", "--size", "1000", "--steps", "30", "--warmup", "5", "--dry-only", "--threads", "1,2"]);
+    ok(&o, "bench on 1 and 2 threads");
+    let out = stdout(&o);
+    assert!(out.contains("2 threads run") && out.contains("the same state hash at the end"), "{out}");
+    let line = out.lines().find(|l| l.starts_with('{')).expect("JSON line");
+    let v: serde_json::Value = serde_json::from_str(line).unwrap();
+    let scenes = v["scenes"].as_array().unwrap();
+    assert_eq!(
+        scenes.iter().map(|s| (s["kind"].as_str().unwrap(), s["threads"].as_u64().unwrap(), s["steps"].as_u64().unwrap())).collect::<Vec<_>>(),
+        [("dry", 1, 30), ("dry", 2, 30)]
+    );
+    let s = &v["scaling"][0];
+    assert_eq!((s["base_threads"].as_u64(), s["threads"].as_u64(), s["rounds"].as_u64()), (Some(1), Some(2), Some(10)));
+    let r = ["round_min", "round_median", "round_max", "speedup"].map(|k| s[k].as_f64().unwrap());
+    assert!(r[0] > 0.0 && r[0] <= r[1] && r[1] <= r[2] && r[3] > 0.0, "{s}");
+    // the turns time the same steps as one block does: the one-count bench's step count
+    let one = mesofrac(&["bench", "--size", "1000", "--steps", "30", "--warmup", "5", "--dry-only", "--threads", "2"]);
+    ok(&one, "bench on 2 threads");
+    let w: serde_json::Value = serde_json::from_str(stdout(&one).lines().find(|l| l.starts_with('{')).unwrap()).unwrap();
+    let hash = |s: &serde_json::Value| s["state_hash"].as_str().unwrap().to_string();
+    assert!(hash(&scenes[0]).len() == 64 && hash(&scenes[0]) == hash(&scenes[1]));
+    assert_eq!(hash(&w["scenes"][0]), hash(&scenes[1]));
+    assert_eq!(w["scaling"].as_array().map(Vec::len), Some(0));
+    // a count given twice, or not a count, is refused with exit 2
+    for bad in ["1,1", "1,x", "2,0"] {
+        let o = mesofrac(&["bench", "--size", "1000", "--steps", "5", "--dry-only", "--threads", bad]);
+        assert_eq!(o.status.code(), Some(2), "--threads {bad}: {}", stderr(&o));
+        assert!(stderr(&o).contains("--threads"), "{}", stderr(&o));
+    }
+}

@@ -140,6 +140,11 @@ pub fn bench_scene(o: &BenchOptions, wet: bool) -> Result<(Vec<SceneResult>, Vec
     // one block of all the steps for one count; ROUNDS blocks (or one a step) for several
     let rounds = if runs.len() == 1 { 1 } else { ROUNDS.min(steps) };
     for r in 0..rounds {
+        // the loading may end first (a small specimen, many steps): every copy stops at the
+        // same step, and the rounds after it would time nothing
+        if runs[0].job.state.counters.step < o.warmup + steps * r / rounds {
+            break;
+        }
         let until = o.warmup + steps * (r + 1) / rounds;
         let order: Vec<usize> = if r % 2 == 0 { (0..runs.len()).collect() } else { (0..runs.len()).rev().collect() };
         for k in order {
@@ -210,7 +215,10 @@ pub fn bench_scene(o: &BenchOptions, wet: bool) -> Result<(Vec<SceneResult>, Vec
         .zip(&results[1..])
         .map(|(r, res)| {
             // the base's time over this count's, round by round (the same steps in both)
-            let mut ratios: Vec<f64> = base.rounds.iter().zip(&r.rounds).map(|(b, t)| b / t.max(1e-12)).collect();
+            let mut ratios: Vec<f64> = base.rounds.iter().zip(&r.rounds).filter(|(b, t)| **b > 0.0 && **t > 0.0).map(|(b, t)| b / t).collect();
+            if ratios.is_empty() {
+                ratios.push(f64::NAN);
+            }
             ratios.sort_by(f64::total_cmp);
             Scaling {
                 kind: kind.into(),

@@ -116,6 +116,13 @@ fn bench_on_two_thread_counts_takes_turns_and_compares_their_rates() {
     assert!(hash(&scenes[0]).len() == 64 && hash(&scenes[0]) == hash(&scenes[1]));
     assert_eq!(hash(&w["scenes"][0]), hash(&scenes[1]));
     assert_eq!(w["scaling"].as_array().map(Vec::len), Some(0));
+    // the loading ends before the steps asked for: the rounds after the stop are left out
+    let o = mesofrac(&["bench", "--size", "1000", "--steps", "100000000", "--warmup", "5", "--dry-only", "--threads", "1,2"]);
+    ok(&o, "bench past the end of the loading");
+    let v: serde_json::Value = serde_json::from_str(stdout(&o).lines().find(|l| l.starts_with('{')).unwrap()).unwrap();
+    let (steps, s) = (v["scenes"][0]["steps"].as_u64().unwrap(), &v["scaling"][0]);
+    assert!(steps < 100_000_000 && v["scenes"][1]["steps"].as_u64() == Some(steps), "{v}");
+    assert!(s["rounds"].as_u64().unwrap() >= 1 && s["round_min"].as_f64().unwrap() > 0.0, "{s}");
     // a count given twice, or not a count, is refused with exit 2
     for bad in ["1,1", "1,x", "2,0"] {
         let o = mesofrac(&["bench", "--size", "1000", "--steps", "5", "--dry-only", "--threads", bad]);

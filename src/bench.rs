@@ -83,7 +83,7 @@ pub struct SceneResult {
     pub state_hash: String,
 }
 
-/// Timed steps per round when several thread counts take turns: [`ROUNDS`] rounds.
+/// Rounds into which the timed steps are cut when several thread counts take turns.
 pub const ROUNDS: u64 = 10;
 
 /// The rate of one thread count over the first count's, on one scene.
@@ -95,10 +95,12 @@ pub struct Scaling {
     pub threads: usize,
     /// Rate (stage timers) over the base's rate, over all timed steps [-].
     pub speedup: f64,
-    /// The same ratio per round: smallest, median and largest [-].
+    /// The same ratio per round: smallest, median (the upper one of an even count) and
+    /// largest [-]; NaN when no round timed a step.
     pub round_min: f64,
     pub round_median: f64,
     pub round_max: f64,
+    /// Rounds that timed steps (fewer than [`ROUNDS`] when the loading ended first).
     pub rounds: usize,
 }
 
@@ -139,6 +141,7 @@ pub fn bench_scene(o: &BenchOptions, wet: bool) -> Result<(Vec<SceneResult>, Vec
     let steps = o.steps.unwrap_or(((2.0e7 / n as f64).ceil() as u64).max(20));
     // one block of all the steps for one count; ROUNDS blocks (or one a step) for several
     let rounds = if runs.len() == 1 { 1 } else { ROUNDS.min(steps) };
+    let mut stop = None;
     for r in 0..rounds {
         // the loading may end first (a small specimen, many steps): every copy stops at the
         // same step, and the rounds after it would time nothing
@@ -152,7 +155,7 @@ pub fn bench_scene(o: &BenchOptions, wet: bool) -> Result<(Vec<SceneResult>, Vec
             let before = run.job.pipeline.timers.clone();
             let (w0, c0) = (Instant::now(), process_cpu_seconds());
             let job = &mut run.job;
-            run.pool.install(|| job.advance(Some(until), |_| {}))?;
+            stop = run.pool.install(|| job.advance(Some(until), |_| {}))?;
             run.wall_seconds += w0.elapsed().as_secs_f64();
             run.cpu_seconds += process_cpu_seconds() - c0;
             let mut round = 0.0;
@@ -169,7 +172,7 @@ pub fn bench_scene(o: &BenchOptions, wet: bool) -> Result<(Vec<SceneResult>, Vec
     }
     let done = runs[0].job.state.counters.step - o.warmup;
     if done == 0 {
-        return Err(Error::check("bench: the standard scene stopped during the warm-up".to_string()));
+        return Err(Error::check(format!("bench: the standard scene stopped during the warm-up ({stop:?})")));
     }
     let hash = runs[0].job.state.hash();
     if let Some(r) = runs.iter().find(|r| r.job.state.hash() != hash) {
@@ -216,10 +219,11 @@ pub fn bench_scene(o: &BenchOptions, wet: bool) -> Result<(Vec<SceneResult>, Vec
         .map(|(r, res)| {
             // the base's time over this count's, round by round (the same steps in both)
             let mut ratios: Vec<f64> = base.rounds.iter().zip(&r.rounds).filter(|(b, t)| **b > 0.0 && **t > 0.0).map(|(b, t)| b / t).collect();
+            ratios.sort_by(f64::total_cmp);
+            let rounds = ratios.len();
             if ratios.is_empty() {
                 ratios.push(f64::NAN);
             }
-            ratios.sort_by(f64::total_cmp);
             Scaling {
                 kind: kind.into(),
                 base_threads: results[0].threads,
@@ -228,7 +232,7 @@ pub fn bench_scene(o: &BenchOptions, wet: bool) -> Result<(Vec<SceneResult>, Vec
                 round_min: ratios[0],
                 round_median: ratios[ratios.len() / 2],
                 round_max: ratios[ratios.len() - 1],
-                rounds: ratios.len(),
+                rounds,
             }
         })
         .collect();

@@ -21,7 +21,7 @@
 use crate::builders;
 use crate::error::{Error, Result};
 use crate::profile::{Machine, process_cpu_seconds};
-use crate::run::Job;
+use crate::run::{Job, thread_pool};
 use crate::scene::Scene;
 use std::time::Instant;
 
@@ -127,7 +127,7 @@ pub fn bench_scene(o: &BenchOptions, wet: bool) -> Result<(Vec<SceneResult>, Vec
     let scene = Scene::parse(&text, "standard scene")?;
     let mut runs = Vec::new();
     for &t in &o.threads {
-        let pool = crate::awake::pool(t).map_err(|e| Error::input(format!("--threads {t}: {e}")))?;
+        let pool = thread_pool(t)?;
         let t0 = Instant::now();
         let job = pool.install(|| -> Result<Job> {
             let mut job = Job::start(scene.clone(), text.clone())?;
@@ -174,19 +174,20 @@ pub fn bench_scene(o: &BenchOptions, wet: bool) -> Result<(Vec<SceneResult>, Vec
     if done == 0 {
         return Err(Error::check(format!("bench: the standard scene stopped during the warm-up ({stop:?})")));
     }
-    let hash = runs[0].job.state.hash();
-    if let Some(r) = runs.iter().find(|r| r.job.state.hash() != hash) {
+    let kind = if wet { "wet" } else { "dry" };
+    // each copy's state hashed once
+    let hashes: Vec<String> = runs.iter().map(|r| r.job.state.hash()).collect();
+    let hash = &hashes[0];
+    if let Some(k) = hashes.iter().position(|h| h != hash) {
         return Err(Error::check(format!(
-            "bench: the {} scene on {} threads ended at state {} against {} on {}: the thread count changed the result",
-            if wet { "wet" } else { "dry" },
-            r.pool.current_num_threads(),
-            &r.job.state.hash()[..12],
+            "bench: the {kind} scene on {} threads ended at state {} against {} on {}: the thread count changed the result",
+            runs[k].pool.current_num_threads(),
+            &hashes[k][..12],
             &hash[..12],
             runs[0].pool.current_num_threads()
         )));
     }
     let work = n as f64 * done as f64;
-    let kind = if wet { "wet" } else { "dry" };
     let results: Vec<SceneResult> = runs
         .iter()
         .map(|r| {

@@ -24,10 +24,15 @@ pub fn scene_hash(text: &str) -> [u8; 32] {
     *blake3::hash(text.as_bytes()).as_bytes()
 }
 
+/// A rayon pool with `threads` workers (0 = all cores) whose workers wait actively while a
+/// job steps (`crate::awake`); an error names `--threads`.
+pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
+    crate::awake::pool(threads).map_err(|e| Error::input(format!("--threads {threads}: {e}")))
+}
+
 /// Runs `f` on a rayon pool with `threads` workers (0 = all cores).
 pub fn with_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> Result<R> {
-    let pool = crate::awake::pool(threads).map_err(|e| Error::input(format!("--threads {threads}: {e}")))?;
-    Ok(pool.install(f))
+    Ok(thread_pool(threads)?.install(f))
 }
 
 /// Fewest steps the loading may take to reach `loading.max_strain`: a time step larger than

@@ -110,6 +110,13 @@ impl Coupling {
     /// scratch is `synced` with this network, only those that changed (most are bonds, or
     /// closed contacts, at 0 from step to step), else all of them in channel order, in
     /// parallel; the same channels change either way.
+    ///
+    /// While synced, only the channels that were not at an intact bond at the last update
+    /// (`ApertureScratch::live`) and those whose bond broke since (the pairs appended to
+    /// `State::broken_bonds`, found by bisection in the pair order) are looked at: an intact
+    /// bond's opening is 0, and a bond stays intact until the contact kernel breaks it and
+    /// records it there. The openings are the same as those of a pass over every channel
+    /// (tests/fluid_coupled.rs compares them along a cracking run).
     #[inline(never)]
     pub fn update_apertures(s: &mut State, w: &mut ApertureScratch) {
         let remeshes = s.fluid.remeshes;
@@ -125,45 +132,72 @@ impl Coupling {
             w.pairs.clear();
             w.pairs.extend(net.s2s_by_pair.iter().map(|&c| net.channel_vertices[c as usize]));
         }
-        let (open, hint, pairs) = (&mut w.open, &mut w.hint, &w.pairs);
+        let breaks = s.broken_bonds.i.len();
+        // the live list holds for this network and the breaks recorded so far
+        let live_only = synced && w.live_valid && w.breaks_seen <= breaks;
         let (c, p) = (&s.interactions, &s.particles);
-        let m = pairs.len();
-        open.resize(m, f64::NAN);
-        hint.resize(m, u32::MAX);
-        let is = |k: usize, pair: (u32, u32)| k < c.len() && (c.i[k], c.j[k]) == pair;
-        // per chunk: the slots (pair order) whose opening changed, when synced
-        let changed = chunks::map(crate::fluid::parallel(m), chunks::FLUID, (&mut open[..], &mut hint[..]), |q, (out, hints)| {
-            let _span = crate::spans::chunk("fluid_apertures", q);
-            let first = q * chunks::FLUID;
-            let pairs = &pairs[first..first + out.len()];
+        let m = w.pairs.len();
+        w.open.resize(m, f64::NAN);
+        w.hint.resize(m, u32::MAX);
+        let changed = if live_only {
+            w.add_broken(&s.broken_bonds.i[w.breaks_seen..], &s.broken_bonds.j[w.breaks_seen..]);
+            let (hint, pairs) = (&w.hint, &w.pairs);
+            // per chunk of the live list: (slot, opening, hint) of each slot, in slot order
+            let found: Vec<Vec<(u32, f64, u32)>> = chunks::map(crate::fluid::parallel(w.live.len()), chunks::FLUID, &w.live[..], |q, slots: &[u32]| {
+                let _span = crate::spans::chunk("fluid_apertures", q);
+                let mut k = None;
+                slots
+                    .iter()
+                    .map(|&t| {
+                        let (new, h) = slot_opening(c, p, pairs[t as usize], hint[t as usize], &mut k);
+                        (t, new, h)
+                    })
+                    .collect()
+            });
             let mut changed = Vec::new();
-            // merge cursor: None until a hint misses, then the first interaction not before
-            // the pair (the first of its particle i by bisection, advanced from there)
-            let mut k: Option<usize> = None;
-            for (t, ((o, h), &[i, j])) in out.iter_mut().zip(hints.iter_mut()).zip(pairs).enumerate() {
-                let found = if is(*h as usize, (i, j)) {
-                    Some(*h as usize)
-                } else {
-                    let at = crate::csr::first_pair_not_before(&c.i, &c.j, k, [i, j]);
-                    k = Some(at);
-                    is(at, (i, j)).then_some(at)
-                };
-                *h = found.map_or(u32::MAX, |f| f as u32);
-                let new = match found {
-                    Some(f) => contact_opening(c, p, f),
-                    None => {
-                        let (iu, ju) = (i as usize, j as usize);
-                        (centre_distance(p, iu, ju) - p.radius[iu] - p.radius[ju]).max(0.0)
-                    }
-                };
-                if synced && new != *o {
-                    changed.push((first + t) as u32);
+            for (t, new, h) in found.into_iter().flatten() {
+                let t = t as usize;
+                w.hint[t] = h;
+                if new != w.open[t] {
+                    changed.push(t as u32);
                 }
-                *o = new;
+                w.open[t] = new;
             }
+            vec![changed]
+        } else {
+            let (open, hint, pairs) = (&mut w.open, &mut w.hint, &w.pairs);
+            // per chunk: the slots (pair order) whose opening changed when synced, and those
+            // not at an intact bond
+            let parts = chunks::map(crate::fluid::parallel(m), chunks::FLUID, (&mut open[..], &mut hint[..]), |q, (out, hints)| {
+                let _span = crate::spans::chunk("fluid_apertures", q);
+                let first = q * chunks::FLUID;
+                let pairs = &pairs[first..first + out.len()];
+                let (mut changed, mut live) = (Vec::new(), Vec::new());
+                // merge cursor: None until a hint misses, then the first interaction not before
+                // the pair (the first of its particle i by bisection, advanced from there)
+                let mut k: Option<usize> = None;
+                for (t, ((o, h), &pair)) in out.iter_mut().zip(hints.iter_mut()).zip(pairs).enumerate() {
+                    let (new, found) = slot_opening(c, p, pair, *h, &mut k);
+                    *h = found;
+                    if found == u32::MAX || Kind::from_u32(c.kind[found as usize]) != Kind::Bond {
+                        live.push((first + t) as u32);
+                    }
+                    if synced && new != *o {
+                        changed.push((first + t) as u32);
+                    }
+                    *o = new;
+                }
+                (changed, live)
+            });
+            let (changed, live): (Vec<_>, Vec<_>) = parts.into_iter().unzip();
+            w.live.clear();
+            w.live.extend(live.into_iter().flatten());
+            w.live_valid = true;
             changed
-        });
+        };
+        w.breaks_seen = breaks;
         let net = &mut s.fluid.network;
+        let open = &w.open;
         let n_changed: usize = changed.iter().map(Vec::len).sum();
         if synced && n_changed <= m / SERIAL_OPENINGS {
             for &k in changed.iter().flatten() {
@@ -325,6 +359,27 @@ fn centre_distance(p: &crate::state::Particles, i: usize, j: usize) -> f64 {
 /// while they are at most one in this many of the S2S channels; more go through the parallel
 /// pass over all channels (the same writes).
 const SERIAL_OPENINGS: usize = 16;
+
+/// The opening of the S2S channel of particle pair `[i, j]` (see
+/// [`Coupling::update_apertures`]) and the index of its interaction (u32::MAX: none), trying
+/// `hint` first and else merging from the cursor `k` (None: by bisection), which it advances.
+fn slot_opening(c: &crate::state::Interactions, p: &crate::state::Particles, [i, j]: [u32; 2], hint: u32, k: &mut Option<usize>) -> (f64, u32) {
+    let is = |k: usize| k < c.len() && (c.i[k], c.j[k]) == (i, j);
+    let found = if is(hint as usize) {
+        Some(hint as usize)
+    } else {
+        let at = crate::csr::first_pair_not_before(&c.i, &c.j, *k, [i, j]);
+        *k = Some(at);
+        is(at).then_some(at)
+    };
+    match found {
+        Some(f) => (contact_opening(c, p, f), f as u32),
+        None => {
+            let (iu, ju) = (i as usize, j as usize);
+            ((centre_distance(p, iu, ju) - p.radius[iu] - p.radius[ju]).max(0.0), u32::MAX)
+        }
+    }
+}
 
 /// Normal opening of interaction k as the pore network sees it [m]: 0 for an intact bond,
 /// else the centre distance beyond the rest distance d_ref (>= 0).

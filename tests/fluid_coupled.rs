@@ -232,11 +232,31 @@ fn cracks_conduct_as_they_open_without_a_remesh() {
     // cracks open and conduct before the network is ever rebuilt (it is rebuilt only when a
     // triangle collapses, whatever the remesh distance)
     let mut opened_before_remesh = false;
+    // the pipeline's updates look only at the channels not at an intact bond and those whose
+    // bond broke since (`ApertureScratch::live`): every 50 steps its openings must be those
+    // of a pass over every channel with a fresh scratch, bit for bit
+    let (mut checked, mut checked_with_breaks, mut breaks_seen) = (0, 0, 0);
     j.advance(Some(3000), |jj| {
         let f = &jj.state.fluid;
         opened_before_remesh |= f.remeshes == remeshes0 && f.network.channel_opening.iter().any(|&o| o > 0.0);
+        if jj.state.counters.step % 50 == 0 {
+            let mut alone = jj.state.clone();
+            alone.fluid.network.channel_opening.iter_mut().for_each(|o| *o = -1.0);
+            mesofrac::coupling::Coupling::update_apertures(&mut alone, &mut mesofrac::fluid::ApertureScratch::default());
+            let (a, b) = (&alone.fluid.network, &f.network);
+            assert!(
+                a.channel_opening == b.channel_opening && a.channel_width == b.channel_width && a.channel_conductance == b.channel_conductance,
+                "step {}: the pipeline's openings differ from a full pass",
+                jj.state.counters.step
+            );
+            checked += 1;
+            let breaks = jj.state.broken_bonds.len();
+            checked_with_breaks += usize::from(breaks > breaks_seen);
+            breaks_seen = breaks;
+        }
     })
     .unwrap();
+    assert!(checked >= 20 && checked_with_breaks >= 10, "{checked} checks, {checked_with_breaks} after new breaks");
     assert!(opened_before_remesh, "no S2S channel opened before the first remesh");
     assert!(j.state.counters.broken.iter().sum::<u64>() > 20, "bonds broke");
     let (s, net) = (&j.state, &j.state.fluid.network);
@@ -313,7 +333,20 @@ fn cracks_conduct_as_they_open_without_a_remesh() {
     for (moved, stretch, dx) in [(&few, 1.0, 1e-8), (&all, 1.0 + 1e-3, 0.0)] {
         let moved = moved.as_slice();
         if stretch > 1.0 {
-            st.interactions.kind.iter_mut().filter(|k| **k == mesofrac::state::Kind::Bond as u32).for_each(|k| *k = mesofrac::state::Kind::Broken as u32);
+            // broken as the contact kernel breaks them: the kind, and the record the synced
+            // scratch learns them from
+            let c = &mut st.interactions;
+            for k in 0..c.len() {
+                if c.kind[k] == mesofrac::state::Kind::Bond as u32 {
+                    c.kind[k] = mesofrac::state::Kind::Broken as u32;
+                    let b = &mut st.broken_bonds;
+                    b.i.push(c.i[k]);
+                    b.j.push(c.j[k]);
+                    b.class.push(c.class[k]);
+                    b.step.push(st.counters.step);
+                    b.mode.push(0);
+                }
+            }
         }
         for &q in moved {
             let p = &mut st.particles;

@@ -94,6 +94,15 @@ pub struct ApertureScratch {
     /// change only at a remesh or when the state is replaced, and `Pipeline::invalidate`
     /// drops this scratch then).
     pub(crate) synced: Option<u64>,
+    /// The slots (pair order, ascending) whose channel was not at an intact bond at the last
+    /// update, with those whose bond broke since added: the only ones whose opening can
+    /// differ from 0. Made by every update that looks at all channels (`live_valid` then set);
+    /// used while `synced` holds.
+    pub(crate) live: Vec<u32>,
+    pub(crate) live_valid: bool,
+    /// The length of `State::broken_bonds` at the last update: the breaks after it are the
+    /// bonds broken since.
+    pub(crate) breaks_seen: usize,
 }
 
 impl ApertureScratch {
@@ -102,6 +111,26 @@ impl ApertureScratch {
     /// (`Pipeline::invalidate` drops the whole scratch instead).
     pub fn unsync(&mut self) {
         self.synced = None;
+    }
+    /// Adds to `live` the slots of the broken bonds' particle pairs `[bi[b], bj[b]]` (i < j),
+    /// found by bisection in the pair order; pairs without an S2S channel are passed over.
+    pub(crate) fn add_broken(&mut self, bi: &[u32], bj: &[u32]) {
+        let pairs = &self.pairs;
+        let mut new: Vec<u32> = Vec::new();
+        for (&i, &j) in bi.iter().zip(bj) {
+            let mut t = pairs.partition_point(|q| *q < [i, j]);
+            while t < pairs.len() && pairs[t] == [i, j] {
+                new.push(t as u32);
+                t += 1;
+            }
+        }
+        if new.is_empty() {
+            return;
+        }
+        new.extend_from_slice(&self.live);
+        new.sort_unstable();
+        new.dedup();
+        self.live = new;
     }
     /// Whether the next update of a network of this remesh count writes only the channels
     /// whose opening changed.

@@ -37,17 +37,28 @@ pub struct PermeabilityReport {
     pub seconds: f64,
 }
 
+/// The largest `--dp` taken [Pa].
+pub const MAX_PRESSURE_DROP: f64 = 1e9;
+
 /// Runs the permeability mode.
 pub fn run(scene_path: &Path, out: Option<&Path>, dp: f64, calibrate: Option<f64>, force: bool) -> Result<PermeabilityReport> {
     let t0 = std::time::Instant::now();
     let scene = Scene::load(scene_path)?;
-    if !(dp.is_finite() && dp > 0.0) {
-        return Err(Error::input(format!("--dp {dp}; allowed: a pressure drop > 0 Pa")));
+    // the flow is linear in dp (kappa does not depend on it); above 1 GPa, far beyond what
+    // concrete holds, a drop is a typing error
+    if !(dp.is_finite() && dp > 0.0 && dp <= MAX_PRESSURE_DROP) {
+        return Err(Error::input(format!("--dp {dp:e}; allowed: a pressure drop in (0, {MAX_PRESSURE_DROP:e}] Pa")));
     }
     if let Some(k) = calibrate
         && !(k.is_finite() && k > 0.0)
     {
-        return Err(Error::input(format!("--calibrate {k}; allowed: a permeability > 0 m^2")));
+        return Err(Error::input(format!("--calibrate {k:e}; allowed: a permeability > 0 m^2")));
+    }
+    if let Some(o) = out
+        && o.exists()
+        && !o.is_dir()
+    {
+        return Err(Error::input(format!("--out {}: exists and is not a directory", o.display())));
     }
     if let Some(o) = out
         && o.join("permeability.json").exists()
@@ -65,6 +76,14 @@ pub fn run(scene_path: &Path, out: Option<&Path>, dp: f64, calibrate: Option<f64
     let (w0, res) = match calibrate {
         Some(k) => {
             let (w0, _) = calibrate_w0(&mut net, k, FlowAxis::X, &mut solver, LinearSolver::Cholesky).map_err(Error::check)?;
+            // a residual aperture wider than the smallest particle is no longer a slit between
+            // two touching particles: the network cannot have that permeability
+            let r_min = scene.specimen.radius_min;
+            if w0 > r_min {
+                return Err(Error::input(format!(
+                    "--calibrate {k:e}: it takes a residual aperture w0 = {w0:.3e} m, wider than the smallest particle radius ({r_min:e} m); allowed: a permeability this network reaches with w0 <= radius_min"
+                )));
+            }
             let r = permeability(&net, FlowAxis::X, dp, mu, &mut solver, LinearSolver::Cholesky).map_err(Error::check)?;
             (w0, r)
         }

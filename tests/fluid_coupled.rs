@@ -47,6 +47,20 @@ fn permeability_mode_reports_and_calibrates() {
     // kappa ~ w0^3 where the S2S channels control it
     let expect = w0_scene * (4e-16 / k).cbrt();
     assert!((w0 - expect).abs() < 0.05 * expect, "w0 {w0} vs cube-law estimate {expect}");
+    // refused, exit 2 naming the flag: a drop past 1 GPa, a target that needs slits wider
+    // than the particles (1 m^2 would take w0 = 0.17 m on this 10 mm specimen), an --out
+    // that is a file
+    let file = d.path().join("a_file");
+    std::fs::write(&file, "x").unwrap();
+    for (args, expect) in [
+        (vec!["--dp", "1e300"], "--dp 1e300; allowed: a pressure drop in (0, 1e9] Pa"),
+        (vec!["--calibrate", "1"], "wider than the smallest particle radius"),
+        (vec!["--out", file.to_str().unwrap()], "exists and is not a directory"),
+    ] {
+        let o = mesofrac(&[&["permeability", scene][..], &args].concat());
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expect), "{args:?}: {}", stderr(&o));
+    }
 }
 
 #[test]

@@ -31,6 +31,21 @@ fn check_word(flag: &str, v: &str) -> Result<()> {
     Ok(())
 }
 
+/// Slurm's time limit forms: `M`, `M:S`, `H:M:S`, `D-H`, `D-H:M`, `D-H:M:S` (each a number),
+/// or `UNLIMITED` / `INFINITE`; anything else would reach the cluster as a bad `#SBATCH` line.
+fn check_time(t: &str) -> Result<()> {
+    let num = |x: &str| !x.is_empty() && x.len() <= 9 && x.chars().all(|c| c.is_ascii_digit());
+    let ok = match t.split_once('-') {
+        _ if t.eq_ignore_ascii_case("unlimited") || t.eq_ignore_ascii_case("infinite") => true,
+        Some((d, rest)) => num(d) && !rest.is_empty() && rest.split(':').count() <= 3 && rest.split(':').all(num),
+        None => t.split(':').count() <= 3 && t.split(':').all(num),
+    };
+    if !ok {
+        return Err(Error::input(format!("--time {t:?}: allowed: a Slurm time limit (M, M:S, H:M:S, D-H, D-H:M, D-H:M:S or UNLIMITED)")));
+    }
+    Ok(())
+}
+
 fn absolute(p: &Path) -> Result<PathBuf> {
     std::fs::canonicalize(p).map_err(|e| Error::io(p, e))
 }
@@ -41,7 +56,7 @@ pub fn script(exe: &Path, file: &Path, out: &Path, name: &str, cases: usize, o: 
         check_word("--partition", p)?;
     }
     if let Some(t) = &o.time {
-        check_word("--time", t)?;
+        check_time(t)?;
     }
     if o.cpus == 0 {
         return Err(Error::input("--cpus 0: allowed: at least 1 CPU per task"));
@@ -129,5 +144,11 @@ mod tests {
         assert_eq!(script(Path::new("/e"), Path::new("/f"), Path::new("/o"), "n", 2, &o).unwrap_err().exit_code(), 2);
         let o = SlurmOptions { cpus: 0, ..Default::default() };
         assert!(script(Path::new("/e"), Path::new("/f"), Path::new("/o"), "n", 2, &o).is_err());
+        for t in ["banana", "", "1:2:3:4", "1-", "-5", "2:00:x0", "1 h", "1-2:3:4:5"] {
+            assert!(check_time(t).is_err(), "{t:?} taken");
+        }
+        for t in ["30", "30:00", "2:00:00", "1-12", "1-12:30", "1-12:30:00", "UNLIMITED"] {
+            assert!(check_time(t).is_ok(), "{t:?} refused");
+        }
     }
 }

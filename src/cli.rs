@@ -48,7 +48,7 @@ pub enum Cmd {
     /// Validate a scene, print the stages it activates and its expected size.
     Check {
         scene: PathBuf,
-        /// Refuse specimens whose particle estimate exceeds N (default 5,000,000).
+        /// Refuse specimens whose particle estimate exceeds N (default, and with 0: 5,000,000).
         #[arg(long, value_name = "N", default_value_t = crate::specimen::DEFAULT_MAX_PARTICLES)]
         max_particles: u64,
     },
@@ -96,6 +96,7 @@ pub enum Cmd {
         /// Find the residual aperture w0 that gives this permeability [m^2].
         #[arg(long, value_name = "KAPPA")]
         calibrate: Option<f64>,
+        /// Overwrite what an earlier permeability run wrote in --out.
         #[arg(long)]
         force: bool,
     },
@@ -125,15 +126,17 @@ pub enum Cmd {
     /// Build only the specimen: counts per phase, porosity, picture.
     Pack {
         scene: PathBuf,
+        /// Output directory (pack.json, specimen.png; never a run directory).
         #[arg(long)]
         out: PathBuf,
+        /// Overwrite what an earlier pack wrote in --out.
         #[arg(long)]
         force: bool,
         /// Also write the mesostructure as a segmented grey image (labels.png, pixel size and
         /// grey levels from [specimen.image]) usable as specimen.from_image.
         #[arg(long)]
         label_image: bool,
-        /// Refuse specimens whose particle estimate exceeds N (default 5,000,000).
+        /// Refuse specimens whose particle estimate exceeds N (default, and with 0: 5,000,000).
         #[arg(long, value_name = "N", default_value_t = crate::specimen::DEFAULT_MAX_PARTICLES)]
         max_particles: u64,
     },
@@ -147,8 +150,9 @@ pub struct RunArgs {
     /// Output directory.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Worker threads (0 = all cores); results do not depend on it. While the run steps, the
-    /// threads wait actively for work, so it keeps that many cores busy.
+    /// Worker threads (0 = all cores; at most 4 per core, and at least 16 are allowed);
+    /// results do not depend on it. While the run steps, the threads wait actively for work,
+    /// so it keeps that many cores busy.
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
     /// Stop after this many steps in total (profiling).
@@ -163,7 +167,7 @@ pub struct RunArgs {
     /// No progress bar and no stage table.
     #[arg(long, short)]
     pub quiet: bool,
-    /// Refuse specimens whose particle estimate exceeds N (default 5,000,000).
+    /// Refuse specimens whose particle estimate exceeds N (default, and with 0: 5,000,000).
     #[arg(long, value_name = "N", default_value_t = crate::specimen::DEFAULT_MAX_PARTICLES)]
     pub max_particles: u64,
     /// Write DIR/profile.json (Chrome trace event format: Perfetto, chrome://tracing): a
@@ -190,7 +194,8 @@ pub struct AccuracyArgs {
     pub out: PathBuf,
     /// Knobs and optional ladders, e.g. `dt_safety=0.3:0.9,pore_model` (default: all:
     /// dt_safety, density_scaling, adaptive_dt_gain, resolution, pore_model, flow_interval,
-    /// pressure_tolerance, pressure_solver, remesh_distance; dry scenes skip the fluid ones).
+    /// pressure_tolerance, pressure_solver, remesh_distance, remesh_check_interval; dry scenes
+    /// skip the fluid ones).
     #[arg(long)]
     pub knobs: Option<String>,
     /// Cases run side by side.
@@ -442,6 +447,12 @@ fn scaling(a: AccuracyArgs) -> Result<i32> {
     }
     let sizes = list("--sizes", a.sizes.as_deref(), &crate::accuracy::scaling::SIZES)?;
     let wet_sizes = list("--wet-sizes", a.wet_sizes.as_deref(), &sizes)?;
+    // the standard scene's smallest make-up, as in bench --size
+    for (flag, v) in [("--sizes", &sizes), ("--wet-sizes", &wet_sizes)] {
+        if let Some(n) = v.iter().find(|&&n| n < 1000) {
+            return Err(Error::input(format!("{flag}: {n}; allowed: particle counts of at least 1000")));
+        }
+    }
     let threads = list("--threads", a.threads.as_deref(), &[1, 2])?;
     if !(a.work.is_finite() && a.work > 0.0) {
         return Err(Error::input(format!("--work {}; allowed: a particle-step count > 0", a.work)));

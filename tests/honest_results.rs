@@ -28,6 +28,17 @@ fn no_step_at_dynamic_balance_means_no_strength() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert!(s["strength_mpa"].as_f64().unwrap() > 0.0 && s.get("strength_reason").is_none(), "{s}");
+    // a run stopped by --steps before any balance says so, not that the loading was too fast
+    let out = t.path().join("out3");
+    let o = mesofrac_within(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--steps", "3"], Duration::from_secs(120));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let why = s["strength_reason"].as_str().unwrap();
+    assert!(why.contains("stopped at step 3") && why.contains("run --resume") && !why.contains("strain_rate"), "{why}");
+    // and a resume with --steps at or below the step reached takes none, and says why
+    let o = mesofrac_within(&["run", "--resume", out.to_str().unwrap(), "--quiet", "--steps", "2"], Duration::from_secs(120));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--steps 2 counts the steps in total, and the run is already at step 3"), "{}", stderr(&o));
 }
 
 #[test]

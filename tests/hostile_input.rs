@@ -84,6 +84,38 @@ fn max_particles_flag_raises_and_lowers_the_limit() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
 
+/// A thread count far beyond the cores is refused before anything is built or written (it once
+/// started 100,000 threads and stalled the machine); up to the limit it runs.
+#[test]
+fn thread_counts_beyond_the_limit_are_refused() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/hostile");
+    let p = dir.join("valid_small.toml");
+    let t = tempfile::tempdir().unwrap();
+    let max = mesofrac::run::max_threads();
+    for n in [max + 1, 100_000] {
+        let out = t.path().join(format!("out{n}"));
+        let o = mesofrac_within(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap(), "--steps", "5", "--threads", &n.to_string(), "--quiet"], LIMIT);
+        assert_eq!(o.status.code(), Some(2), "--threads {n}: {}", stderr(&o));
+        assert!(stderr(&o).contains(&format!("--threads {n}; allowed: 0 (one per core) to {max}")), "{}", stderr(&o));
+        assert!(!out.exists(), "--threads {n} wrote {}", out.display());
+    }
+    let o = mesofrac_within(&["bench", "--size", "1000", "--steps", "5", "--warmup", "0", "--dry-only", "--threads", &format!("1,{}", max + 1)], LIMIT);
+    assert_eq!(o.status.code(), Some(2), "bench: {}", stderr(&o));
+    assert!(stderr(&o).contains(&format!("--threads {}; allowed", max + 1)), "{}", stderr(&o));
+    let out = t.path().join("at_limit");
+    let o = mesofrac_within(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap(), "--steps", "5", "--threads", &max.to_string(), "--quiet"], LIMIT);
+    assert_eq!(o.status.code(), Some(0), "--threads {max}: {}", stderr(&o));
+    // bisect checks its second executable before it compares anything (it exited 0 when the
+    // runs agreed)
+    let o = mesofrac_within(&["bisect", out.to_str().unwrap(), out.to_str().unwrap(), "--exe-b", "/nonexistent/mesofrac"], LIMIT);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--exe-b /nonexistent/mesofrac: no such executable"), "{}", stderr(&o));
+    // the scaling curve's sizes have bench's floor (10 ran 1004 particles without a word)
+    let o = mesofrac_within(&["accuracy", "--scaling", "--out", t.path().join("sc").to_str().unwrap(), "--sizes", "10"], LIMIT);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--sizes: 10; allowed: particle counts of at least 1000"), "{}", stderr(&o));
+}
+
 #[cfg(unix)]
 #[test]
 fn fifo_and_device_inputs_are_refused_without_blocking() {

@@ -72,6 +72,11 @@ fn profiled_run_has_the_hashes_of_a_plain_run_and_a_valid_trace() {
     assert!(counters.len() >= 6, "{} counter events", counters.len());
     let names: std::collections::BTreeSet<_> = counters.iter().map(|e| e["name"].as_str().unwrap().to_string()).collect();
     assert!(names.len() >= 3, "counters: {names:?}");
+    // a window past the run's end is said to be empty
+    let late = t.path().join("late");
+    let o = mesofrac(&["run", s.to_str().unwrap(), "--out", late.to_str().unwrap(), "--quiet", "--steps", "60", "--profile", "--profile-from", "100"]);
+    ok(&o, "profile past the end");
+    assert!(stderr(&o).contains("the profile's window starts at step 100 and the run ended at step 60"), "{}", stderr(&o));
 }
 
 #[test]

@@ -88,6 +88,12 @@ pub fn diff_states(a: &State, b: &State) -> Vec<FieldDiff> {
 pub fn render(diffs: &[FieldDiff]) -> String {
     let mut s = String::new();
     for d in diffs {
+        let common = d.len_a.min(d.len_b);
+        if d.first_index == common && d.len_a != d.len_b {
+            // only the lengths differ: no common entry to compare
+            s.push_str(&format!("{}: lengths differ ({} vs {}); the {common} common entries are the same\n", d.field, d.len_a, d.len_b));
+            continue;
+        }
         s.push_str(&format!(
             "{}: {} of {} entries differ (len {} vs {}); max abs {:.3e}, max rel {:.3e}; first at index {} (a = {:e}, b = {:e})\n",
             d.field,
@@ -103,4 +109,17 @@ pub fn render(diffs: &[FieldDiff]) -> String {
         ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_field_whose_lengths_alone_differ_is_rendered_as_such() {
+        let d = |len_b, first_index, a, b| FieldDiff { field: "f".into(), len_a: 0, len_b, differing: len_b, max_abs: 0.0, max_rel: 0.0, first_index, a, b };
+        assert_eq!(render(&[d(702, 0, f64::NAN, 1.0)]), "f: lengths differ (0 vs 702); the 0 common entries are the same\n");
+        let both = FieldDiff { len_a: 3, len_b: 4, differing: 2, max_abs: 1.0, max_rel: 0.5, first_index: 1, a: 1.0, b: 2.0, ..d(4, 1, 1.0, 2.0) };
+        assert!(render(&[both]).starts_with("f: 2 of 4 entries differ (len 3 vs 4); max abs 1.000e0"));
+    }
 }

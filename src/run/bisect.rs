@@ -34,6 +34,11 @@ fn manifest(dir: &RunDir) -> Result<Manifest> {
 
 /// Runs bisect; `Ok(None)` when the stored hashes agree everywhere.
 pub fn bisect(a: &Path, b: &Path, exe_b: Option<&Path>, stages: bool) -> Result<Option<Divergence>> {
+    if let Some(p) = exe_b
+        && !p.is_file()
+    {
+        return Err(Error::input(format!("--exe-b {}: no such executable", p.display())));
+    }
     let (ra, rb) = (RunDir::new(a), RunDir::new(b));
     let (ma, mb) = (manifest(&ra)?, manifest(&rb)?);
     let mut last_equal: Option<u64> = None;

@@ -78,6 +78,11 @@ pub(super) fn drive(job: &mut Job, opts: &RunOptions) -> Result<Summary> {
     if job.state.counters.step == 0 && job.manifest.entries.is_empty() {
         job.record_start()?;
     }
+    if let Some(n) = opts.steps
+        && job.state.counters.step >= n
+    {
+        crate::warnln!("mesofrac: --steps {n} counts the steps in total, and the run is already at step {}: no step taken", job.state.counters.step);
+    }
     let bar = progress_bar(job, opts.progress);
     let mut last_draw = Instant::now();
     let t_start = Instant::now();
@@ -121,6 +126,13 @@ pub(super) fn drive(job: &mut Job, opts: &RunOptions) -> Result<Summary> {
         atomic_write(&d.root.join("profile.json"), text.as_bytes())?;
         let table = crate::profile::summary::summarize(&spans, threads).markdown([t.first, t.end]);
         atomic_write(&d.root.join("profile_summary.md"), table.as_bytes())?;
+        if job.state.counters.step <= t.first {
+            crate::warnln!(
+                "mesofrac: warning: the profile's window starts at step {} and the run ended at step {}: profile.json has no spans (lower --profile-from)",
+                t.first,
+                job.state.counters.step
+            );
+        }
     }
     if let (Some(cells), Some(rows)) = (summary.cells_at_pressure_cap, summary.curve_rows_at_pressure_cap)
         && (cells > 0 || rows > 0)

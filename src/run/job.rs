@@ -24,9 +24,21 @@ pub fn scene_hash(text: &str) -> [u8; 32] {
     *blake3::hash(text.as_bytes()).as_bytes()
 }
 
-/// A rayon pool with `threads` workers (0 = all cores) whose workers wait actively while a
-/// job steps (`crate::awake`); an error names `--threads`.
+/// The most worker threads a command takes: 4 per core, and at least 16. Results do not depend
+/// on the count; threads beyond the cores only wait, and tens of thousands of them stall the
+/// machine (`--threads 100000` on a 2-core guest: no step in a minute, load average 776).
+pub fn max_threads() -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    (4 * cores).max(16)
+}
+
+/// A rayon pool with `threads` workers (0 = all cores, at most [`max_threads`]) whose workers
+/// wait actively while a job steps (`crate::awake`); an error names `--threads`.
 pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
+    let max = max_threads();
+    if threads > max {
+        return Err(Error::input(format!("--threads {threads}; allowed: 0 (one per core) to {max} (4 per core on this machine, at least 16)")));
+    }
     crate::awake::pool(threads).map_err(|e| Error::input(format!("--threads {threads}: {e}")))
 }
 
@@ -372,8 +384,13 @@ impl Job {
             strain_at_peak: balanced.then_some(c.strain_at_peak),
             strain_at_peak_toe_corrected: if balanced { toe.map(|t| c.strain_at_peak - t) } else { None },
             toe_strain: toe,
-            strength_reason: (!balanced).then(|| {
-                "no step reached dynamic balance (each plate's stress at least half the other's, both in compression): the specimen never carried the load as a whole, so it has no strength; lower loading.strain_rate or numerics.damping, or raise loading.max_strain".to_string()
+            strength_reason: (!balanced).then(|| match stop {
+                // stopped early (--steps, a signal): the run may still get there
+                None => format!(
+                    "no step has reached dynamic balance yet: the run stopped at step {} (--steps or a signal) before the specimen carried the load as a whole; continue it with run --resume",
+                    c.step
+                ),
+                Some(_) => "no step reached dynamic balance (each plate's stress at least half the other's, both in compression): the specimen never carried the load as a whole, so it has no strength; lower loading.strain_rate or numerics.damping, or raise loading.max_strain".to_string(),
             }),
             modulus_gpa: (modulus > 0.0).then_some(modulus * 1e-9),
             modulus_reason: (modulus <= 0.0).then(|| {

@@ -85,10 +85,64 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> io:
     result
 }
 
+/// True for a name of the temporaries [`write_atomic`] makes: `.<file name>.tmp<pid>` (a
+/// leading dot, a non-empty file name, `.tmp`, then the writer's process id in decimal).
+pub fn is_temp_name(name: &str) -> bool {
+    let Some((file, pid)) = name.strip_prefix('.').and_then(|n| n.rsplit_once(".tmp")) else { return false };
+    !file.is_empty() && !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit())
+}
+
+/// Removes the temporaries of [`write_atomic`] left in `dir` (not below it) by a process that
+/// was killed while writing (kill -9, a crash): regular files whose name is
+/// [`is_temp_name`]. The caller holds the directory's lock, so no live writer owns them.
+/// Returns the paths removed; a missing `dir` removes nothing.
+pub fn remove_temp_leftovers(dir: &Path) -> Result<Vec<PathBuf>> {
+    let Ok(entries) = fs::read_dir(dir) else { return Ok(Vec::new()) };
+    let mut removed = Vec::new();
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let is_file = e.file_type().map(|t| t.is_file()).unwrap_or(false);
+        if is_file && name.to_str().is_some_and(is_temp_name) {
+            let p = e.path();
+            fs::remove_file(&p).map_err(|err| Error::io(&p, err))?;
+            removed.push(p);
+        }
+    }
+    removed.sort();
+    Ok(removed)
+}
+
 fn temp_path(path: &Path) -> io::Result<PathBuf> {
     let name = path.file_name().ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "path has no file name"))?;
     let mut tmp = std::ffi::OsString::from(".");
     tmp.push(name);
     tmp.push(format!(".tmp{}", std::process::id()));
     Ok(path.with_file_name(tmp))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn temp_names_are_exactly_those_write_atomic_makes() {
+        let made = temp_path(Path::new("/x/manifest.csv")).unwrap();
+        assert!(is_temp_name(made.file_name().unwrap().to_str().unwrap()));
+        for ok in [".manifest.csv.tmp3693", ".snap_000000350.mfs.tmp4749", ".curve.csv.tmp5041", ".specimen.png.tmp1"] {
+            assert!(is_temp_name(ok), "{ok}");
+        }
+        for no in [
+            "manifest.csv.tmp3693",
+            ".tmp3693",
+            "..tmp12",
+            ".curve.csv.tmp",
+            ".curve.csv.tmp12a",
+            ".curve.csv.tmpx",
+            "notes.tmp12",
+            ".hidden",
+            ".curve.csv.tmp12.bak",
+        ] {
+            assert!(!is_temp_name(no), "{no}");
+        }
+    }
 }

@@ -172,3 +172,76 @@ fn pack_does_not_overwrite_what_it_did_not_write() {
     let o = mesofrac_within(&["pack", s, "--out", other.to_str().unwrap(), "--force"], LIMIT);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
+
+/// A run killed (kill -9) before its step-0 snapshot leaves replay/scene.toml, run.json, the
+/// lock and a temporary: nothing to resume. `run` does not advise --resume there, `--resume`
+/// says how to start again, and `--force` starts again, leaving no temporary behind.
+#[test]
+fn a_run_killed_before_its_first_snapshot_is_started_again_not_resumed() {
+    let t = tempfile::tempdir().unwrap();
+    let scene = write_scene(t.path(), "s.toml", &small_scene_text(7, 100.0));
+    let s = scene.to_str().unwrap();
+    let out = t.path().join("early");
+    let mut a = run_args(s, out.to_str().unwrap());
+    a.extend(["--steps", "10"]);
+    assert_eq!(mesofrac_within(&a, LIMIT).status.code(), Some(0));
+    // what the kill leaves: the records of prepare_fresh, the lock file and a temporary
+    for e in std::fs::read_dir(&out).unwrap().flatten() {
+        if e.file_name() != "replay" {
+            std::fs::remove_file(e.path()).unwrap();
+        }
+    }
+    for e in std::fs::read_dir(out.join("replay")).unwrap().flatten() {
+        if e.file_name() != "scene.toml" && e.file_name() != "run.json" {
+            std::fs::remove_file(e.path()).unwrap();
+        }
+    }
+    std::fs::write(out.join("mesofrac.lock"), "4242").unwrap();
+    std::fs::write(out.join("replay/.snap_000000000.mfs.tmp4242"), "half").unwrap();
+    std::fs::write(out.join(".specimen.png.tmp4242"), "half").unwrap();
+    let o = mesofrac_within(&run_args(s, out.to_str().unwrap()), LIMIT);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--force") && !stderr(&o).contains("--resume"), "{}", stderr(&o));
+    let o = mesofrac_within(&["run", "--resume", out.to_str().unwrap(), "--quiet"], LIMIT);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("before its first snapshot") && e.contains("--force") && e.contains(out.to_str().unwrap()), "{e}");
+    // (--resume removed them; --force must too)
+    std::fs::write(out.join("replay/.snap_000000000.mfs.tmp4242"), "half").unwrap();
+    std::fs::write(out.join(".specimen.png.tmp4242"), "half").unwrap();
+    let mut a = run_args(s, out.to_str().unwrap());
+    a.extend(["--steps", "10", "--force"]);
+    let o = mesofrac_within(&a, LIMIT);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(!out.join(".specimen.png.tmp4242").exists() && !out.join("replay/.snap_000000000.mfs.tmp4242").exists());
+    // a directory with a snapshot is one --resume can continue: the advice stays
+    let o = mesofrac_within(&run_args(s, out.to_str().unwrap()), LIMIT);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--resume"), "{}", stderr(&o));
+}
+
+/// The temporaries a killed writer leaves (`.<file>.tmp<pid>`) are removed by `--resume`, in
+/// the run directory and replay/ only, and nothing else is touched.
+#[test]
+fn resume_removes_the_temporaries_of_a_killed_writer_and_nothing_else() {
+    let t = tempfile::tempdir().unwrap();
+    let scene = write_scene(t.path(), "s.toml", &small_scene_text(7, 100.0));
+    let out = t.path().join("part");
+    let mut a = run_args(scene.to_str().unwrap(), out.to_str().unwrap());
+    a.extend(["--steps", "733"]);
+    assert_eq!(mesofrac_within(&a, LIMIT).status.code(), Some(0));
+    let leftovers = ["replay/.manifest.csv.tmp3693", "replay/.snap_000000350.mfs.tmp4749", ".curve.csv.tmp5041", ".specimen.png.tmp77"];
+    let kept = ["notes.tmp12", ".curve.csv.tmp12.bak", ".tmp99", "replay/keep.txt", "mine/.curve.csv.tmp5041"];
+    std::fs::create_dir_all(out.join("mine")).unwrap();
+    for f in leftovers.iter().chain(&kept) {
+        std::fs::write(out.join(f), "x").unwrap();
+    }
+    let o = mesofrac_within(&["run", "--resume", out.to_str().unwrap(), "--quiet", "--steps", "1000"], LIMIT);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    for f in leftovers {
+        assert!(!out.join(f).exists(), "{f} was left");
+    }
+    for f in kept {
+        assert!(out.join(f).exists(), "{f} was removed");
+    }
+}

@@ -68,6 +68,20 @@ impl RunDir {
         v
     }
 
+    /// True when `replay/` holds a snapshot file (`snap_*.mfs` or `final.mfs`), usable or not:
+    /// the directory is one `--resume` may continue.
+    pub fn has_snapshot(&self) -> bool {
+        !self.snapshots().is_empty() || self.final_snapshot().exists()
+    }
+
+    /// Removes the temporaries a killed writer left in the directory and in `replay/`
+    /// (`.<file>.tmp<pid>`, [`crate::files::is_temp_name`]); only under the directory's lock.
+    pub fn remove_temp_leftovers(&self, _lock: &RunLock) -> Result<Vec<PathBuf>> {
+        let mut removed = crate::files::remove_temp_leftovers(&self.root)?;
+        removed.extend(crate::files::remove_temp_leftovers(&self.replay())?);
+        Ok(removed)
+    }
+
     /// Takes the directory's lock for a resume (held until the returned value is dropped; a
     /// second process writing into it stops here, naming the first).
     pub fn lock(&self) -> Result<RunLock> {
@@ -76,7 +90,7 @@ impl RunDir {
 
     /// Makes the directory ready for a fresh run and returns its lock: creates it, takes the
     /// lock, checks it again under the lock (`check_out_dir`), with `force` removes the
-    /// outputs of an earlier run, then writes `replay/scene.toml` (the exact `text`) and
+    /// outputs of an earlier run and the temporaries a killed writer left, then writes `replay/scene.toml` (the exact `text`) and
     /// `replay/run.json`.
     pub fn prepare_fresh(&self, force: bool, text: &str, threads: usize, scene: &Scene) -> Result<RunLock> {
         std::fs::create_dir_all(&self.root).map_err(|e| Error::io(&self.root, e))?;
@@ -84,6 +98,7 @@ impl RunDir {
         check_out_dir(&self.root, force)?;
         if force {
             clear_outputs(&self.root)?;
+            self.remove_temp_leftovers(&lock)?;
         }
         std::fs::create_dir_all(self.replay()).map_err(|e| Error::io(&self.replay(), e))?;
         atomic_write(&self.scene(), text.as_bytes())?;
@@ -163,7 +178,9 @@ pub(super) fn check_out_dir(out: &Path, force: bool) -> Result<()> {
         return Err(Error::input(format!("--out {}: exists and is not a directory", out.display())));
     }
     if non_empty(out) && !force {
-        return Err(Error::input(format!("--out {}: directory is not empty; pass --force to overwrite it, or --resume to continue it", out.display())));
+        // --resume is advice only where it can work: a snapshot to continue from
+        let resume = if RunDir::new(out).has_snapshot() { ", or --resume to continue it" } else { "" };
+        return Err(Error::input(format!("--out {}: directory is not empty; pass --force to overwrite it{resume}", out.display())));
     }
     Ok(())
 }

@@ -23,7 +23,9 @@ use std::path::{Path, PathBuf};
 pub fn resume(out: &Path, opts: &RunOptions) -> Result<Summary> {
     let dir = RunDir::new(out);
     let (scene, text) = load_run_scene(&dir)?;
-    let _lock = dir.lock()?;
+    let lock = dir.lock()?;
+    // temporaries of a writer killed mid-write (kill -9) are never renamed into place
+    dir.remove_temp_leftovers(&lock)?;
     let (path, header, state) = resume_point(&dir, &scene_hash(&text))?;
     let step = state.counters.step;
     let threads = if opts.threads > 0 { opts.threads } else { recorded_threads(&dir) };
@@ -103,7 +105,13 @@ fn resume_point(dir: &RunDir, scene_hash: &[u8; 32]) -> Result<(PathBuf, snapsho
         (f, s) => f.or(s),
     };
     let Some(best) = best else {
-        let why = if damaged.is_empty() { "no snapshot in replay/".to_string() } else { damaged.join("; ") };
+        if damaged.is_empty() {
+            return Err(Error::input(format!(
+                "--resume {0}: the run stopped before its first snapshot (replay/ holds none), so there is nothing to continue; start it again with `mesofrac run SCENE --out {0} --force` (SCENE: the scene it was started from; replay/scene.toml is a copy)",
+                dir.root.display()
+            )));
+        }
+        let why = damaged.join("; ");
         return Err(Error::input(format!("--resume {}: no usable snapshot to resume from ({why})", dir.root.display())));
     };
     for d in &damaged {

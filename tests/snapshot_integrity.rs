@@ -28,6 +28,41 @@ fn flip(path: &Path, at: usize) {
     std::fs::write(path, b).unwrap();
 }
 
+/// Rewrites each data row of a run's manifest.csv through `f` (an empty result drops the row).
+fn edit_manifest(run: &Path, f: impl Fn(&str) -> String) {
+    let p = run.join("replay/manifest.csv");
+    let m = std::fs::read_to_string(&p).unwrap();
+    let mut lines = m.lines();
+    let mut out = format!("{}\n", lines.next().unwrap());
+    for l in lines {
+        let r = f(l);
+        if !r.is_empty() {
+            out.push_str(&r);
+            out.push('\n');
+        }
+    }
+    std::fs::write(p, out).unwrap();
+}
+
+/// A manifest row with another (well-formed) hash.
+fn flip_hash(row: &str) -> String {
+    let (head, h) = row.rsplit_once(',').unwrap();
+    let first = if h.starts_with('0') { '1' } else { '0' };
+    format!("{head},{first}{}", &h[1..])
+}
+
+/// Copies a run directory (its top-level files and replay/).
+fn copy_run(from: &Path, to: &Path) {
+    for sub in ["", "replay"] {
+        std::fs::create_dir_all(to.join(sub)).unwrap();
+        for e in std::fs::read_dir(from.join(sub)).unwrap().flatten() {
+            if e.file_type().unwrap().is_file() {
+                std::fs::copy(e.path(), to.join(sub).join(e.file_name())).unwrap();
+            }
+        }
+    }
+}
+
 #[test]
 fn every_header_byte_is_covered_and_the_state_hash_is_unchanged() {
     let job = Job::start(Scene::parse(&small_scene_text(2, 100.0), "t").unwrap(), String::new()).unwrap();
@@ -147,6 +182,12 @@ fn resume_refuses_foreign_snapshots_and_damaged_records_naming_the_file() {
             "manifest.csv",
         ),
         ("emptied curve", Box::new(|p: &Path| std::fs::write(p.join("curve.csv"), "").unwrap()), "curve.csv"),
+        // an earlier row edited where a snapshot holds the step: checked against its header
+        (
+            "manifest edited at an earlier snapshot",
+            Box::new(|p: &Path| edit_manifest(p, |r| if r.starts_with("500,") { flip_hash(r) } else { r.to_string() })),
+            "snap_000000500.mfs",
+        ),
     ];
     for (k, (what, damage, needle)) in cases.iter().enumerate() {
         let part = run(t.path(), &format!("p{k}"), 6, &["--steps", "733"]);

@@ -35,7 +35,7 @@ impl Manifest {
             }
             let f: Vec<&str> = line.split(',').collect();
             let bad = || Error::input(format!("manifest.csv line {}: malformed row '{line}'", ln + 1));
-            if f.len() != 3 || f[2].len() != 64 {
+            if f.len() != 3 || f[2].len() != 64 || !f[2].bytes().all(|b| b.is_ascii_hexdigit()) {
                 return Err(bad());
             }
             m.push(f[0].parse().map_err(|_| bad())?, f[1].parse().map_err(|_| bad())?, f[2].to_string());

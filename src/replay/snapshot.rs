@@ -183,6 +183,34 @@ pub fn decode(bytes: &[u8], origin: &str) -> Result<(Header, State)> {
     Ok((Header { format, layout, scene_hash, state_hash }, state))
 }
 
+/// Reads and checks only the header of a snapshot file (magic, versions and, for format 2, the
+/// header check, which covers the state hash); the payload is neither read nor checked. A
+/// cheap look at the state hash a snapshot claims (`--resume` compares it with the manifest).
+pub fn read_header(path: &Path) -> Result<Header> {
+    use std::io::Read;
+    let bad = |m: String| Error::input(format!("snapshot {}: {m}", path.display()));
+    crate::files::check_regular(path).map_err(|e| bad(e.to_string()))?;
+    let mut bytes = Vec::with_capacity(HEADER_LEN);
+    std::fs::File::open(path).and_then(|f| f.take(HEADER_LEN as u64).read_to_end(&mut bytes)).map_err(|e| bad(e.to_string()))?;
+    if bytes.len() < 16 || &bytes[0..8] != MAGIC {
+        return Err(bad("not a mesofrac snapshot header".into()));
+    }
+    let u32_at = |o: usize| u32::from_le_bytes(bytes[o..o + 4].try_into().unwrap());
+    let (format, layout) = (u32_at(8), u32_at(12));
+    let header_len = if format == 1 { HEADER_V1_LEN } else { HEADER_LEN };
+    if (format != 1 && format != FORMAT_VERSION) || bytes.len() < header_len {
+        return Err(bad(format!("format version {format}, {} header bytes", bytes.len())));
+    }
+    if format == FORMAT_VERSION && blake3::hash(&bytes[..HEADER_V1_LEN]).as_bytes() != &bytes[HEADER_V1_LEN..HEADER_LEN] {
+        return Err(bad("the header does not match its check (corrupted or tampered header)".into()));
+    }
+    let mut scene_hash = [0u8; 32];
+    scene_hash.copy_from_slice(&bytes[16..48]);
+    let mut state_hash = [0u8; 32];
+    state_hash.copy_from_slice(&bytes[48..80]);
+    Ok(Header { format, layout, scene_hash, state_hash })
+}
+
 /// Reads a snapshot file.
 pub fn read(path: &Path) -> Result<(Header, State)> {
     let bytes = crate::files::read(path).map_err(|e| Error::input(format!("snapshot {}: {e}", path.display())))?;

@@ -15,7 +15,10 @@ use std::path::{Path, PathBuf};
 ///
 /// The records are checked before anything is written: a snapshot of another scene, a
 /// manifest or curve that does not cover every step up to the snapshot, or a manifest whose
-/// hash at the snapshot's step is not the snapshot's, is refused (exit 2, naming the file). A
+/// hash at the snapshot's step (or at an earlier snapshot's step, against that snapshot's
+/// header) is not the snapshot's, is refused (exit 2, naming the file); rows between snapshots
+/// are checked for form only (`replay` recomputes them). Temporaries a killed writer left are
+/// removed first. A
 /// damaged snapshot (truncated, flipped bits) is skipped for the next earlier one with a
 /// warning that names it. Rows of the manifest, curve and VTK series that were written at a
 /// stop off their cadence (`--steps N`, a signal) are dropped, so the resumed run's files are
@@ -140,6 +143,24 @@ fn resumed_manifest(dir: &RunDir, hash_every: u64, step: u64, snap_hash: &str, s
         )));
     }
     m.entries.retain(|e| e.0 <= step && hash_every > 0 && e.0 % hash_every == 0);
+    // the rows carried into the resumed run, checked cheaply against the state hashes the
+    // earlier snapshots claim (their headers only); rows between snapshots cannot be checked
+    // without recomputing them, which is `replay`'s work
+    for (at, p) in dir.snapshots() {
+        if at >= step {
+            continue;
+        }
+        let (Some(h), Ok(head)) = (m.hash_at(at), snapshot::read_header(&p)) else { continue };
+        let theirs = snapshot::hash_hex(&head);
+        if h != theirs {
+            return Err(Error::input(format!(
+                "{}: its hash at step {at} is not that of {} ({h} vs {theirs}); the manifest was edited or mixes runs (`mesofrac replay {}` checks every row)",
+                path.display(),
+                p.display(),
+                dir.root.display()
+            )));
+        }
+    }
     let have: Vec<u64> = m.entries.iter().map(|e| e.0).collect();
     let want = cadence_steps(hash_every, step);
     if have != want {

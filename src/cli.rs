@@ -370,6 +370,9 @@ fn run_or_resume(a: RunArgs) -> Result<i32> {
 /// `mesofrac replay DIR`: exit 1 at the first stored hash that does not match.
 fn replay(dir: &Path, from: Option<u64>, threads: usize) -> Result<i32> {
     let o = crate::run::verify::replay(dir, from, threads)?;
+    for w in &o.warnings {
+        crate::warnln!("mesofrac: warning: {w}");
+    }
     match o.mismatch {
         None => {
             outln!("replay {}: all {} stored hashes match", dir.display(), o.verified);

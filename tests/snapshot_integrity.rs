@@ -221,3 +221,79 @@ fn snapshots_written_behind_the_run_are_complete_and_errors_surface() {
     assert!(e.contains("no_such_dir"), "{e}");
     w.wait().unwrap();
 }
+
+/// `replay` fails on records that are missing or edited, not only on those present and wrong:
+/// a deleted, duplicated or truncated-away manifest row, an edited time_s, a deleted snapshot
+/// or final.mfs, an edited summary.json hash; it warns (exit 0) on the one gap a kill -9
+/// leaves, the last snapshot after its manifest rows.
+#[test]
+fn replay_fails_on_missing_duplicated_and_edited_records() {
+    let t = tempfile::tempdir().unwrap();
+    let good = run(t.path(), "a", 4, &["--steps", "1100"]);
+    let o = mesofrac_within(&["replay", good.to_str().unwrap()], LIMIT);
+    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+    assert!(!stderr(&o).contains("warning"), "{}", stderr(&o));
+    let time_at_200 = manifest(&good).lines().find(|l| l.starts_with("200,")).unwrap().split(',').nth(1).unwrap().to_string();
+    let doubled = format!("{:e}", 2.0 * time_at_200.parse::<f64>().unwrap());
+    type Damage<'a> = Box<dyn Fn(&Path) + 'a>;
+    let cases: Vec<(&str, Damage, &[&str])> = vec![
+        (
+            "deleted row",
+            Box::new(|p: &Path| edit_manifest(p, |r| if r.starts_with("150,") { String::new() } else { r.to_string() })),
+            &["manifest.csv", "step 150"],
+        ),
+        (
+            "truncated manifest",
+            Box::new(|p: &Path| edit_manifest(p, |r| if r.split(',').next().unwrap().parse::<u64>().unwrap() > 600 { String::new() } else { r.to_string() })),
+            &["manifest.csv", "step 650", "up to step 1100"],
+        ),
+        (
+            "duplicated row",
+            Box::new(|p: &Path| edit_manifest(p, |r| if r.starts_with("300,") { format!("{r}\n{r}") } else { r.to_string() })),
+            &["manifest.csv", "duplicate", "step 300"],
+        ),
+        (
+            "edited time_s",
+            Box::new(|p: &Path| edit_manifest(p, |r| if r.starts_with("200,") { r.replace(&time_at_200, &doubled) } else { r.to_string() })),
+            &["manifest.csv", "time_s", "step 200"],
+        ),
+        (
+            "time_s spelled otherwise",
+            Box::new(|p: &Path| {
+                edit_manifest(p, |r| if r.starts_with("200,") { r.replace(&time_at_200, &time_at_200.replace('e', "0e")) } else { r.to_string() })
+            }),
+            &["manifest.csv", "time_s", "step 200"],
+        ),
+        ("deleted snapshot", Box::new(|p: &Path| std::fs::remove_file(p.join("replay/snap_000000500.mfs")).unwrap()), &["missing", "snap_000000500.mfs"]),
+        ("deleted final.mfs", Box::new(|p: &Path| std::fs::remove_file(p.join("replay/final.mfs")).unwrap()), &["missing", "final.mfs", "1100"]),
+        (
+            "edited summary hash",
+            Box::new(|p: &Path| {
+                let s = std::fs::read_to_string(p.join("summary.json")).unwrap();
+                let h = serde_json::from_str::<serde_json::Value>(&s).unwrap()["final_state_hash"].as_str().unwrap().to_string();
+                std::fs::write(p.join("summary.json"), s.replace(&h, &flip_hash(&format!(",{h}"))[1..])).unwrap();
+            }),
+            &["summary.json", "final_state_hash", "step 1100"],
+        ),
+    ];
+    for (k, (what, damage, needles)) in cases.iter().enumerate() {
+        let copy = t.path().join(format!("c{k}"));
+        copy_run(&good, &copy);
+        damage(&copy);
+        let o = mesofrac_within(&["replay", copy.to_str().unwrap()], LIMIT);
+        assert_eq!(o.status.code(), Some(1), "{what}: {}{}", stdout(&o), stderr(&o));
+        for n in *needles {
+            assert!(stdout(&o).contains(n), "{what}: the report does not say '{n}': {}", stdout(&o));
+        }
+    }
+    // what a kill -9 leaves after the manifest of step 1000 and before its snapshot: a warning
+    let killed = t.path().join("killed");
+    copy_run(&good, &killed);
+    for f in ["summary.json", "replay/final.mfs", "replay/snap_000001000.mfs"] {
+        std::fs::remove_file(killed.join(f)).unwrap();
+    }
+    edit_manifest(&killed, |r| if r.split(',').next().unwrap().parse::<u64>().unwrap() > 1000 { String::new() } else { r.to_string() });
+    let o = mesofrac_within(&["replay", killed.to_str().unwrap()], LIMIT);
+    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+    assert!(stderr(&o).contains("warning") && stderr(&o).contains("snap_000001000.mfs") && stderr(&o).contains("killed"), "{}", stderr(&o));
+}

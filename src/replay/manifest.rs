@@ -23,9 +23,19 @@ impl Manifest {
     pub fn render(&self) -> String {
         let mut s = String::from("step,time_s,state_hash\n");
         for (st, t, h) in &self.entries {
-            s.push_str(&format!("{st},{t:e},{h}\n"));
+            s.push_str(&format!("{st},{},{h}\n", Self::time_text(*t)));
         }
         s
+    }
+    /// The data rows of a manifest's text as written: (line number from 1, `time_s` text), in
+    /// the order of [`Manifest::parse`]'s entries (the writer's `{:e}`, to compare exactly).
+    pub fn time_fields(text: &str) -> Vec<(usize, String)> {
+        let rows = text.lines().enumerate().skip(1).filter(|(_, l)| !l.trim().is_empty());
+        rows.map(|(ln, l)| (ln + 1, l.split(',').nth(1).unwrap_or("").to_string())).collect()
+    }
+    /// The `time_s` text the writer stores for a time.
+    pub fn time_text(time: f64) -> String {
+        format!("{time:e}")
     }
     pub fn parse(text: &str) -> Result<Manifest> {
         let mut m = Manifest::default();

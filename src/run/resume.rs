@@ -15,7 +15,10 @@ use std::path::{Path, PathBuf};
 ///
 /// The records are checked before anything is written: a snapshot of another scene, a
 /// manifest or curve that does not cover every step up to the snapshot, or a manifest whose
-/// hash at the snapshot's step is not the snapshot's, is refused (exit 2, naming the file). A
+/// hash at the snapshot's step (or at an earlier snapshot's step, against that snapshot's
+/// header) is not the snapshot's, is refused (exit 2, naming the file); rows between snapshots
+/// are checked for form only (`replay` recomputes them). Temporaries a killed writer left are
+/// removed first. A
 /// damaged snapshot (truncated, flipped bits) is skipped for the next earlier one with a
 /// warning that names it. Rows of the manifest, curve and VTK series that were written at a
 /// stop off their cadence (`--steps N`, a signal) are dropped, so the resumed run's files are
@@ -23,7 +26,9 @@ use std::path::{Path, PathBuf};
 pub fn resume(out: &Path, opts: &RunOptions) -> Result<Summary> {
     let dir = RunDir::new(out);
     let (scene, text) = load_run_scene(&dir)?;
-    let _lock = dir.lock()?;
+    let lock = dir.lock()?;
+    // temporaries of a writer killed mid-write (kill -9) are never renamed into place
+    dir.remove_temp_leftovers(&lock)?;
     let (path, header, state) = resume_point(&dir, &scene_hash(&text))?;
     let step = state.counters.step;
     let threads = if opts.threads > 0 { opts.threads } else { recorded_threads(&dir) };
@@ -103,7 +108,13 @@ fn resume_point(dir: &RunDir, scene_hash: &[u8; 32]) -> Result<(PathBuf, snapsho
         (f, s) => f.or(s),
     };
     let Some(best) = best else {
-        let why = if damaged.is_empty() { "no snapshot in replay/".to_string() } else { damaged.join("; ") };
+        if damaged.is_empty() {
+            return Err(Error::input(format!(
+                "--resume {0}: the run stopped before its first snapshot (replay/ holds none), so there is nothing to continue; start it again with `mesofrac run SCENE --out {0} --force` (SCENE: the scene it was started from; replay/scene.toml is a copy)",
+                dir.root.display()
+            )));
+        }
+        let why = damaged.join("; ");
         return Err(Error::input(format!("--resume {}: no usable snapshot to resume from ({why})", dir.root.display())));
     };
     for d in &damaged {
@@ -132,6 +143,24 @@ fn resumed_manifest(dir: &RunDir, hash_every: u64, step: u64, snap_hash: &str, s
         )));
     }
     m.entries.retain(|e| e.0 <= step && hash_every > 0 && e.0 % hash_every == 0);
+    // the rows carried into the resumed run, checked cheaply against the state hashes the
+    // earlier snapshots claim (their headers only); rows between snapshots cannot be checked
+    // without recomputing them, which is `replay`'s work
+    for (at, p) in dir.snapshots() {
+        if at >= step {
+            continue;
+        }
+        let (Some(h), Ok(head)) = (m.hash_at(at), snapshot::read_header(&p)) else { continue };
+        let theirs = snapshot::hash_hex(&head);
+        if h != theirs {
+            return Err(Error::input(format!(
+                "{}: its hash at step {at} is not that of {} ({h} vs {theirs}); the manifest was edited or mixes runs (`mesofrac replay {}` checks every row)",
+                path.display(),
+                p.display(),
+                dir.root.display()
+            )));
+        }
+    }
     let have: Vec<u64> = m.entries.iter().map(|e| e.0).collect();
     let want = cadence_steps(hash_every, step);
     if have != want {

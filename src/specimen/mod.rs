@@ -176,7 +176,23 @@ pub fn generate(scene: &Scene) -> Result<Mesostructure> {
             crate::scene::Grading::Uniform => inclusions::Grading::Uniform,
         };
         inclusions::place_aggregates(w, h, a.area_fraction, a.diameter_min, a.diameter_max, grading, &macropores, &mut stream(scene.seed, 2))
-            .map_err(|e| Error::input(format!("aggregate.area_fraction: {e}")))?
+            .map_err(|e| {
+                // the aggregates are placed around the pores: when they take part of the box,
+                // name them too (the cause may be theirs, not the aggregates')
+                if macropores.is_empty() {
+                    Error::input(format!("aggregate.area_fraction: {e}"))
+                } else {
+                    let pore_area: f64 = macropores.iter().map(|m| std::f64::consts::PI * m.r * m.r).sum();
+                    Error::input(format!(
+                        "aggregate.area_fraction, specimen.macroporosity: {e}; the aggregates are placed around the {} macropores (specimen.macroporosity = {}, diameters {}-{} m), which take {:.4} of the area",
+                        macropores.len(),
+                        s.macroporosity,
+                        s.macropore_diameter_min,
+                        s.macropore_diameter_max,
+                        pore_area / (w * h)
+                    ))
+                }
+            })?
     } else {
         Vec::new()
     };

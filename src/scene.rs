@@ -48,6 +48,43 @@ pub const YOUNG_RANGE: (f64, f64) = (1e3, 1e13);
 pub const DENSITY_RANGE: (f64, f64) = (1.0, 1e5);
 /// Largest aggregate factor (strength_factor and the per-parameter overrides) [-].
 pub const MAX_AGGREGATE_FACTOR: f64 = 1e3;
+/// Range of `fluid.water_viscosity` [Pa s]: water is 1e-3; from below any liquid to a very
+/// viscous one (glycerol 1.4).
+pub const WATER_VISCOSITY_RANGE: (f64, f64) = (1e-5, 10.0);
+/// Range of `fluid.air_viscosity` [Pa s]: air is 1.8e-5, every gas near 1e-5; two decades
+/// each way.
+pub const AIR_VISCOSITY_RANGE: (f64, f64) = (1e-7, 1e-3);
+/// Range of `fluid.water_bulk_modulus` [Pa]: water is 2.2e9; from water with entrained air
+/// (about 1e6) to 45 x water (stiffer runs are bounded by [`FLUID_STIFFNESS_LIMIT`] first).
+pub const WATER_BULK_MODULUS_RANGE: (f64, f64) = (1e6, 1e11);
+/// Range of `fluid.residual_aperture` [m] (and at most 10 x `specimen.radius_min`): intact
+/// contacts of concrete are about 1e-6 (the default 1.3e-6); 1e-9 is a few water molecules, 1e-3
+/// an open crack (the largest value of the stability map; 0.1 went unstable at step 3).
+pub const RESIDUAL_APERTURE_RANGE: (f64, f64) = (1e-9, 1e-3);
+/// Bound of a wet scene's pore-water stiffness: K_w t_f <= FLUID_STIFFNESS_LIMIT / (dt_safety
+/// adaptive_dt_gain)^2 x E_c r_min [-]. The time step is estimated from the contact stiffnesses
+/// alone (E_c r_min for two of the smallest particles); the pore water pushes on the same masses
+/// with a stiffness of about K_w t_f (t_f = `fluid_depth`), and an explicit step is stable only
+/// while the sum stays below about 4 / safety^2 times the contacts'. Measured on the 10 mm wet
+/// specimen: at dt_safety 0.3 stable for K_w t_f / (E_c r_min) = 15.6 (thickness 0.01 m), 21.6
+/// (E_c 3e8), unstable at 23 (thickness 0.015 m), 31 and 65; at dt_safety 1 stable at 1.25,
+/// unstable at 1.87.
+pub const FLUID_STIFFNESS_LIMIT: f64 = 1.5;
+/// Smallest macropore diameter of a generated porous specimen, in units of
+/// `specimen.radius_max` [-]: one largest particle diameter (a pore is the particles whose
+/// centre falls inside it; a smaller one is not represented), as for `aggregate.diameter_min`.
+pub const MACROPORE_PARTICLE_DIAMETERS: f64 = 2.0;
+/// Largest estimated macropore count ([`macropore_bound`]) [-]. The reference 50 mm specimen has
+/// about 160; the particle loop of the generator tests every particle against every pore, so
+/// 10,000 pores on a 5,000,000-particle specimen (the default particle limit) is already about
+/// 5e10 tests. Not raised by `--max-particles`.
+pub const MAX_MACROPORES: f64 = 1e4;
+
+/// Upper estimate of the macropores of a generated specimen: macroporosity W H / (pi d_min^2 / 4),
+/// every pore at its smallest diameter [-].
+pub fn macropore_bound(width: f64, height: f64, macroporosity: f64, d_min: f64) -> f64 {
+    macroporosity * width * height / (0.25 * std::f64::consts::PI * d_min * d_min)
+}
 
 /// A whole scene.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -56,7 +93,9 @@ pub struct Scene {
     /// [-] free text shown in outputs.
     #[serde(default = "d_name")]
     pub name: String,
-    /// [-] >= 0: seed of the specimen generator; the same seed gives the same specimen bit for bit.
+    /// [-] [0, 9223372036854775807]: seed of the specimen generator; the same seed gives the same
+    /// specimen bit for bit. The upper bound is 2^63 - 1, the largest integer TOML holds (a larger
+    /// number is refused by the TOML reader as too large).
     #[serde(default = "d_seed")]
     pub seed: u64,
     #[serde(default)]
@@ -98,8 +137,13 @@ pub struct Specimen {
     pub width: f64,
     /// [m] (0, 10]: height of the generation box, the loading direction.
     pub height: f64,
-    /// [m] >= 0: out-of-plane thickness t (stress = F / (width t)); 0 = the mean particle diameter
-    /// r_min + r_max.
+    /// [m] [0, 10], on a wet scene K_w t_f <= 1.5 E_c r_min / dt_safety^2: out-of-plane thickness t
+    /// (stress = F / (width t)); 0 = the mean particle diameter r_min + r_max. On a wet scene the
+    /// pore water pushes on the particles with a stiffness of about K_w t_f (t_f = `fluid.depth`,
+    /// or t), which the time step (estimated from the contacts, E_c r_min) must resolve: measured
+    /// stable at 15.6 x E_c r_min (t = 0.01 m on the 10 mm wet specimen), unstable at 23; the
+    /// bound divides by (dt_safety x adaptive_dt_gain)^2 and is not checked with a fixed
+    /// `numerics.dt`.
     pub thickness: f64,
     /// [m] [1e-6, 0.1]: smallest particle radius; the radii are uniform in [radius_min,
     /// radius_max].
@@ -108,7 +152,11 @@ pub struct Specimen {
     pub radius_max: f64,
     /// [-] [0, 0.5]: area fraction of circular macropores.
     pub macroporosity: f64,
-    /// [m] > 0: smallest macropore diameter (1 mm and more by the model).
+    /// [m] > 0, >= 2 x radius_max and at most 10,000 pores when macroporosity > 0: smallest
+    /// macropore diameter (1 mm and more by the model). A pore smaller than a particle cannot be
+    /// represented (a pore is the particles whose centre falls inside it); the pore count estimate
+    /// macroporosity W H / (pi d^2 / 4) is bounded because the generator tests every particle
+    /// against every pore. Not checked for `from_csv` and `from_image` specimens (no pores made).
     pub macropore_diameter_min: f64,
     /// [m] >= macropore_diameter_min, below the smaller side: largest macropore diameter.
     pub macropore_diameter_max: f64,
@@ -130,12 +178,12 @@ impl Specimen {
     /// Checks the `[specimen]` keys (exit 2 naming the key and what is allowed).
     pub fn validate(&self) -> Result<()> {
         let s = self;
-        positive("specimen.width", s.width)?;
-        positive("specimen.height", s.height)?;
         for (k, v) in [("specimen.width", s.width), ("specimen.height", s.height)] {
-            range(k, v, 0.0, MAX_SIDE, &format!("a length in (0, {MAX_SIDE}] m"))?;
+            range_above(k, v, 0.0, MAX_SIDE, &format!("a length in (0, {MAX_SIDE}] m"))?;
         }
-        range("specimen.thickness", s.thickness, 0.0, f64::MAX, "a thickness >= 0 m (0 = mean diameter)")?;
+        // no side of the slab longer than the largest specimen side; a wet scene's thickness is
+        // also bounded by the pore water's stiffness (Scene::validate)
+        range("specimen.thickness", s.thickness, 0.0, MAX_SIDE, &format!("a thickness in [0, {MAX_SIDE}] m (0 = mean diameter)"))?;
         for (k, v) in [("specimen.radius_min", s.radius_min), ("specimen.radius_max", s.radius_max)] {
             range(k, v, MIN_RADIUS, MAX_RADIUS, &format!("a radius in [{MIN_RADIUS:e}, {MAX_RADIUS}] m"))?;
         }
@@ -152,16 +200,52 @@ impl Specimen {
             )));
         }
         range("specimen.macroporosity", s.macroporosity, 0.0, 0.5, "a fraction in [0, 0.5]")?;
-        positive("specimen.macropore_diameter_min", s.macropore_diameter_min)?;
+        // macropores are only made when the specimen is generated and porous
+        let pores = s.macroporosity > 0.0 && s.from_csv.is_none() && s.from_image.is_none();
+        if pores {
+            // a pore is the particles whose centre falls inside it: one smaller than a particle
+            // removes none or one and is not represented (and millions of them made the
+            // placement and the particle loop run for minutes); the bound of aggregate.diameter_min
+            let d = MACROPORE_PARTICLE_DIAMETERS * s.radius_max;
+            if !(s.macropore_diameter_min.is_finite() && s.macropore_diameter_min >= d) {
+                return Err(Error::input(format!(
+                    "specimen.macropore_diameter_min = {} m is smaller than the largest particle diameter ({} m); allowed: >= 2 x specimen.radius_max (a pore smaller than a particle cannot be represented)",
+                    show(s.macropore_diameter_min),
+                    show(d)
+                )));
+            }
+        } else {
+            positive("specimen.macropore_diameter_min", s.macropore_diameter_min)?;
+        }
         positive("specimen.macropore_diameter_max", s.macropore_diameter_max)?;
         if s.macropore_diameter_min > s.macropore_diameter_max {
-            return Err(Error::input("specimen.macropore_diameter_min is larger than specimen.macropore_diameter_max"));
+            return Err(Error::input(format!(
+                "specimen.macropore_diameter_min = {} m is larger than specimen.macropore_diameter_max = {} m; allowed: macropore_diameter_min <= macropore_diameter_max",
+                show(s.macropore_diameter_min),
+                show(s.macropore_diameter_max)
+            )));
         }
         if s.macroporosity > 0.0 && s.macropore_diameter_max >= s.width.min(s.height) {
             return Err(Error::input(format!(
                 "specimen.macropore_diameter_max = {} m does not fit in the specimen; allowed: smaller than the smaller side",
                 s.macropore_diameter_max
             )));
+        }
+        if pores {
+            // every pore has at least the area of a macropore_diameter_min circle, so this
+            // bounds the count (within the one pore the placement overshoots by)
+            let n = macropore_bound(s.width, s.height, s.macroporosity, s.macropore_diameter_min);
+            if !(n <= MAX_MACROPORES) {
+                return Err(Error::input(format!(
+                    "specimen.macroporosity, specimen.macropore_diameter_min: {} of a {} x {} m specimen in pores of at least {} m is up to {} macropores (macroporosity W H / (pi d_min^2 / 4)); allowed: at most {} (raise macropore_diameter_min or lower macroporosity)",
+                    s.macroporosity,
+                    show(s.width),
+                    show(s.height),
+                    show(s.macropore_diameter_min),
+                    show(n.round()),
+                    MAX_MACROPORES
+                )));
+            }
         }
         range("specimen.interaction_factor", s.interaction_factor, 1.0, 1.5, "a factor in [1, 1.5]")?;
         if s.from_csv.is_some() && s.from_image.is_some() {
@@ -295,14 +379,12 @@ impl Aggregate {
             }
         }
         let factor_range = format!("a factor in (0, {MAX_AGGREGATE_FACTOR}]");
-        positive("aggregate.strength_factor", a.strength_factor)?;
-        range("aggregate.strength_factor", a.strength_factor, 0.0, MAX_AGGREGATE_FACTOR, &factor_range)?;
+        range_above("aggregate.strength_factor", a.strength_factor, 0.0, MAX_AGGREGATE_FACTOR, &factor_range)?;
         for (k, v) in
             [("aggregate.young_factor", a.young_factor), ("aggregate.cohesion_factor", a.cohesion_factor), ("aggregate.tensile_factor", a.tensile_factor)]
         {
             if let Some(v) = v {
-                positive(k, v)?;
-                range(k, v, 0.0, MAX_AGGREGATE_FACTOR, &factor_range)?;
+                range_above(k, v, 0.0, MAX_AGGREGATE_FACTOR, &factor_range)?;
             }
         }
         Ok(())
@@ -338,7 +420,6 @@ impl Materials {
     /// Checks the `[materials]` keys (exit 2 naming the key and what is allowed).
     pub fn validate(&self) -> Result<()> {
         let m = &self.mortar;
-        positive("materials.mortar.young", m.young)?;
         range("materials.mortar.young", m.young, YOUNG_RANGE.0, YOUNG_RANGE.1, &format!("a modulus in [{:e}, {:e}] Pa", YOUNG_RANGE.0, YOUNG_RANGE.1))?;
         // the time-step estimate sums normal stiffnesses only; with K_s > K_n the rotational and
         // shear modes are faster than it assumes (measured: ratio 1.5 unstable at dt_safety 1)
@@ -346,7 +427,6 @@ impl Materials {
         range("materials.mortar.friction_deg", m.friction_deg, 0.0, 89.0, "an angle in [0, 89] degrees")?;
         range("materials.mortar.cohesion", m.cohesion, 0.0, f64::MAX, "a stress >= 0 Pa")?;
         range("materials.mortar.tensile", m.tensile, 0.0, f64::MAX, "a stress >= 0 Pa")?;
-        positive("materials.mortar.density", m.density)?;
         range(
             "materials.mortar.density",
             m.density,
@@ -354,7 +434,7 @@ impl Materials {
             DENSITY_RANGE.1,
             &format!("a density in [{}, {:e}] kg/m^3", DENSITY_RANGE.0, DENSITY_RANGE.1),
         )?;
-        range("materials.itz.ratio", self.itz.ratio, 1e-6, 10.0, "a ratio in (0, 10]")?;
+        range("materials.itz.ratio", self.itz.ratio, 1e-6, 10.0, "a ratio in [1e-6, 10]")?;
         Ok(())
     }
 }
@@ -388,7 +468,7 @@ impl Default for Mortar {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct Itz {
-    /// [-] (0, 10]: ITZ bonds (aggregate-mortar, and between two aggregates) have E_c, C, T = ratio
+    /// [-] [1e-6, 10]: ITZ bonds (aggregate-mortar, and between two aggregates) have E_c, C, T = ratio
     /// x mortar.
     pub ratio: f64,
 }
@@ -406,9 +486,9 @@ impl Default for Itz {
 pub struct Loading {
     /// [1/s] (0, 1e5]: plate strain rate: top plate speed = rate x height.
     pub strain_rate: f64,
-    /// [-] (0, 0.5]: stop at this plate strain.
+    /// [-] [1e-9, 0.5]: stop at this plate strain.
     pub max_strain: f64,
-    /// [-] [0, 1): stop once the (filtered) stress is below ratio x peak after the peak; 0 = never.
+    /// [-] [0, 0.999]: stop once the (filtered) stress is below ratio x peak after the peak; 0 = never.
     pub stop_after_peak_ratio: f64,
     /// [steps] >= 0: step limit; 0 = none.
     pub max_steps: u64,
@@ -421,10 +501,9 @@ impl Loading {
     /// Checks the `[loading]` keys (exit 2 naming the key and what is allowed).
     pub fn validate(&self) -> Result<()> {
         let l = self;
-        positive("loading.strain_rate", l.strain_rate)?;
-        range("loading.strain_rate", l.strain_rate, 0.0, 1e5, "a rate in (0, 1e5] 1/s")?;
-        range("loading.max_strain", l.max_strain, 1e-9, 0.5, "a strain in (0, 0.5]")?;
-        range("loading.stop_after_peak_ratio", l.stop_after_peak_ratio, 0.0, 0.999, "a ratio in [0, 1)")?;
+        range_above("loading.strain_rate", l.strain_rate, 0.0, 1e5, "a rate in (0, 1e5] 1/s")?;
+        range("loading.max_strain", l.max_strain, 1e-9, 0.5, "a strain in [1e-9, 0.5]")?;
+        range("loading.stop_after_peak_ratio", l.stop_after_peak_ratio, 0.0, 0.999, "a ratio in [0, 0.999] (0 = never)")?;
         range("loading.ramp_time", l.ramp_time, 0.0, 1.0, "a time in [0, 1] s")?;
         Ok(())
     }
@@ -445,8 +524,10 @@ pub enum FluidModel {
     TwoPhase,
 }
 
-/// `[fluid]`: the pore fluid, only read when `model` is not `none` (a dry scene builds no pore
-/// network and pays nothing for it). Pressures are absolute; p0 is the atmospheric pressure.
+/// `[fluid]`: the pore fluid, used only when `model` is not `none` (a dry scene builds no pore
+/// network and pays nothing for it), but its values are checked in every scene, so a dry scene
+/// with a value out of range is refused too (switching `model` on never reveals a bad value).
+/// Pressures are absolute; p0 is the atmospheric pressure.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct Fluid {
@@ -454,18 +535,24 @@ pub struct Fluid {
     pub model: FluidModel,
     /// [-] [0, 1]: alpha_q, the initial water fraction of the pore space.
     pub saturation: f64,
-    /// [Pa s] > 0: mu_w, dynamic viscosity of water.
+    /// [Pa s] [1e-5, 10]: mu_w, dynamic viscosity of water (1e-3 at 20 C; from below any liquid to
+    /// a very viscous one, glycerol 1.4; 1e-20 went unstable).
     pub water_viscosity: f64,
-    /// [Pa s] > 0: mu_a, dynamic viscosity of air.
+    /// [Pa s] [1e-7, 1e-3]: mu_a, dynamic viscosity of air (1.8e-5; every gas is near 1e-5).
     pub air_viscosity: f64,
-    /// [Pa] > 0: K_w, bulk modulus of water.
+    /// [Pa] [1e6, 1e11], K_w t_f <= 1.5 E_c r_min / dt_safety^2 on a wet scene: K_w, bulk modulus
+    /// of water (2.2e9; about 1e6 with entrained air). The second bound is that of
+    /// `specimen.thickness`: the pore water must not be much stiffer than the contacts the time step
+    /// is estimated from (2.2e12 went unstable at the default thickness).
     pub water_bulk_modulus: f64,
     /// [-] the specimen's outline: `drained` (held at p0) or `sealed` (no flow across it).
     pub boundary: Boundary,
     /// [-] the pore cells: `merged` (the connected fluid triangles between particles form one cell;
     /// cheaper) or `triangle` (each fluid triangle is a cell).
     pub pore_model: PoreModel,
-    /// [m] > 0: w0, the aperture of an intact contact.
+    /// [m] [1e-9, 1e-3], at most 10 x specimen.radius_min: w0, the aperture of an intact contact
+    /// (about 1e-6 in concrete; 1e-9 is a few water molecules, 1e-3 an open crack; 0.1 went
+    /// unstable at step 3).
     pub residual_aperture: f64,
     /// [Pa] (p0 - K_w / 2, p0): the lowest (absolute) pressure water carries before it breaks; a
     /// broken (cavitated) cell holds vapour at 2.34e3 Pa until its water fills it again, and a cell
@@ -489,7 +576,8 @@ pub struct Fluid {
     /// 0 = the cubic law alone; about 2.2 for a slit between pores (developing flow 0.67,
     /// contraction 0.5, expansion 1).
     pub channel_loss: f64,
-    /// [m] [0, 1]: depth t_f of the fluid domain out of the plane: cell volumes, channel
+    /// [m] [0, 1], on a wet scene K_w t_f <= 1.5 E_c r_min / dt_safety^2 (see `specimen.thickness`):
+    /// depth t_f of the fluid domain out of the plane: cell volumes, channel
     /// conductances and the pressure forces on particle walls are t_f times their per-depth values,
     /// while the particles keep the specimen thickness t; 0 = t (one grain thick, the fluid and the
     /// particles share the slab). Pressures do not depend on t_f (volumes and conductances both
@@ -510,20 +598,35 @@ impl Fluid {
     pub fn validate(&self) -> Result<()> {
         let f = self;
         range("fluid.saturation", f.saturation, 0.0, 1.0, "a fraction in [0, 1]")?;
-        positive("fluid.water_viscosity", f.water_viscosity)?;
-        positive("fluid.air_viscosity", f.air_viscosity)?;
-        positive("fluid.water_bulk_modulus", f.water_bulk_modulus)?;
-        positive("fluid.residual_aperture", f.residual_aperture)?;
+        // a few decades around the real fluids (water 1e-3 Pa s, air 1.8e-5 Pa s, K_w 2.2e9 Pa);
+        // beyond them the coupling went unstable within a few steps (measured: water and air
+        // viscosity 1e-20, K_w 2.2e12 at the default thickness, residual_aperture 0.1 m)
+        let (wv, av, kw) = (WATER_VISCOSITY_RANGE, AIR_VISCOSITY_RANGE, WATER_BULK_MODULUS_RANGE);
+        range("fluid.water_viscosity", f.water_viscosity, wv.0, wv.1, &format!("a viscosity in [{:e}, {}] Pa s", wv.0, wv.1))?;
+        range("fluid.air_viscosity", f.air_viscosity, av.0, av.1, &format!("a viscosity in [{:e}, {:e}] Pa s", av.0, av.1))?;
+        range("fluid.water_bulk_modulus", f.water_bulk_modulus, kw.0, kw.1, &format!("a modulus in [{:e}, {:e}] Pa", kw.0, kw.1))?;
+        let ap = RESIDUAL_APERTURE_RANGE;
+        range(
+            "fluid.residual_aperture",
+            f.residual_aperture,
+            ap.0,
+            ap.1,
+            &format!("an aperture in [{:e}, {:e}] m, at most 10 x specimen.radius_min", ap.0, ap.1),
+        )?;
         range("fluid.channel_loss", f.channel_loss, 0.0, 100.0, "a loss coefficient in [0, 100] (0 = cubic law)")?;
         range("fluid.depth", f.depth, 0.0, 1.0, "a depth in [0, 1] m (0 = the specimen thickness)")?;
-        positive("fluid.surface_tension", f.surface_tension)?;
-        range("fluid.surface_tension", f.surface_tension, 0.0, 1.0, "a surface tension in (0, 1] N/m")?;
+        range_above("fluid.surface_tension", f.surface_tension, 0.0, 1.0, "a surface tension in (0, 1] N/m")?;
         range(
             "fluid.cavitation_pressure",
             f.cavitation_pressure,
             P0 - 0.5 * f.water_bulk_modulus + 1.0,
             P0 - 1.0,
-            "an absolute pressure in (p0 - K_w / 2, p0) Pa",
+            &format!(
+                "an absolute pressure in (p0 - K_w / 2, p0) Pa, here ({}, {}) Pa with fluid.water_bulk_modulus = {} Pa",
+                show(P0 - 0.5 * f.water_bulk_modulus),
+                show(P0),
+                show(f.water_bulk_modulus)
+            ),
         )?;
         Ok(())
     }
@@ -582,20 +685,20 @@ pub struct Numerics {
     /// its smallest and stiffest particles. Applied after `density_scaling`; 1 = off; needs the
     /// estimated step (`dt` = 0). See docs/accuracy.md, section 3.
     pub adaptive_dt_gain: f64,
-    /// [-] (0, 1]: dt = safety x min_i sqrt(m_i / K_i).
+    /// [-] [1e-6, 1]: dt = safety x min_i sqrt(m_i / K_i).
     pub dt_safety: f64,
     /// [s] [0, 1]: fixed time step overriding the estimate; 0 = use the estimate.
     pub dt: f64,
-    /// [-] [0, 1): alpha_d, local non-viscous damping F (1 - alpha_d sign(F v)).
+    /// [-] [0, 0.99]: alpha_d, local non-viscous damping F (1 - alpha_d sign(F v)).
     pub damping: f64,
-    /// [-] (0, 10]: fluid remesh distance, a fraction of radius_min: the pore network is rebuilt
+    /// [-] [1e-6, 10]: fluid remesh distance, a fraction of radius_min: the pore network is rebuilt
     /// when one of its contacts opened by more than this or a contact it does not know closed
     /// (checked every `remesh_check_interval` steps; a collapsed triangle also triggers it).
     pub remesh_distance: f64,
     /// [-] >= 0: fluid remesh after this many more broken bonds since the last mesh; 0 = broken
     /// bonds alone never remesh (the S2S apertures follow the DEM opening at every flow solve).
     pub remesh_broken_bonds: u64,
-    /// [-] (0, 2]: Verlet skin of the contact candidate list, a fraction of radius_min.
+    /// [-] [1e-3, 2]: Verlet skin of the contact candidate list, a fraction of radius_min.
     pub verlet_skin: f64,
     /// [-] the pore-pressure solver: `cg` (conjugate gradients, block-Jacobi preconditioned over
     /// the triangle cells of one pore and Jacobi elsewhere, started from the last two pressure
@@ -633,9 +736,9 @@ impl Numerics {
     /// Checks the `[numerics]` keys (exit 2 naming the key and what is allowed).
     pub fn validate(&self) -> Result<()> {
         let n = self;
-        range("numerics.dt_safety", n.dt_safety, 1e-6, 1.0, "a factor in (0, 1]")?;
+        range("numerics.dt_safety", n.dt_safety, 1e-6, 1.0, "a factor in [1e-6, 1]")?;
         range("numerics.density_scaling", n.density_scaling, 1.0, 1e8, "a factor in [1, 1e8] (1 = physical masses)")?;
-        range("numerics.dt", n.dt, 0.0, 1.0, "a step >= 0 s (0 = estimate)")?;
+        range("numerics.dt", n.dt, 0.0, 1.0, "a step in [0, 1] s (0 = estimate)")?;
         range("numerics.adaptive_dt_gain", n.adaptive_dt_gain, 1.0, 4.0, "a gain of the stable time step in [1, 4] (1 = off)")?;
         if n.adaptive_dt_gain > 1.0 && n.dt > 0.0 {
             return Err(Error::input(format!(
@@ -643,9 +746,9 @@ impl Numerics {
                 n.adaptive_dt_gain, n.dt
             )));
         }
-        range("numerics.damping", n.damping, 0.0, 0.99, "a coefficient in [0, 1)")?;
-        range("numerics.remesh_distance", n.remesh_distance, 1e-6, 10.0, "a fraction of radius_min in (0, 10]")?;
-        range("numerics.verlet_skin", n.verlet_skin, 1e-3, 2.0, "a fraction of radius_min in (0, 2]")?;
+        range("numerics.damping", n.damping, 0.0, 0.99, "a coefficient in [0, 0.99]")?;
+        range("numerics.remesh_distance", n.remesh_distance, 1e-6, 10.0, "a fraction of radius_min in [1e-6, 10]")?;
+        range("numerics.verlet_skin", n.verlet_skin, 1e-3, 2.0, "a fraction of radius_min in [1e-3, 2]")?;
         range("numerics.pressure_tolerance", n.pressure_tolerance, 1e-16, 1e-2, "a tolerance in [1e-16, 1e-2]")?;
         if !(1..=1000).contains(&n.remesh_check_interval) {
             return Err(Error::input(format!("numerics.remesh_check_interval = {}; allowed: a step count in [1, 1000]", n.remesh_check_interval)));
@@ -862,7 +965,47 @@ impl Scene {
         self.loading.validate()?;
         self.fluid.validate()?;
         self.numerics.validate()?;
+        if self.fluid.residual_aperture > 10.0 * self.specimen.radius_min {
+            return Err(Error::input(format!(
+                "fluid.residual_aperture = {} m is more than 10 x specimen.radius_min = {} m; allowed: an aperture of an intact contact at most 10 particle radii (0.1 m with 1.25e-4 m particles went unstable at step 3)",
+                show(self.fluid.residual_aperture),
+                show(self.specimen.radius_min)
+            )));
+        }
+        self.validate_fluid_stiffness()?;
         self.output.validate()
+    }
+
+    /// Refuses a wet scene whose pore water is too stiff for the estimated time step
+    /// ([`FLUID_STIFFNESS_LIMIT`]); a fixed `numerics.dt` is not checked.
+    fn validate_fluid_stiffness(&self) -> Result<()> {
+        if self.fluid.model == FluidModel::None || self.numerics.dt > 0.0 {
+            return Ok(());
+        }
+        let (kw, tf) = (self.fluid.water_bulk_modulus, self.fluid_depth());
+        let contact = self.materials.mortar.young * self.specimen.radius_min;
+        let safety = self.numerics.dt_safety * self.numerics.adaptive_dt_gain;
+        let ratio = kw * tf / contact;
+        let limit = FLUID_STIFFNESS_LIMIT / (safety * safety);
+        if !(ratio <= limit) {
+            let depth = if self.fluid.depth > 0.0 {
+                "fluid.depth"
+            } else if self.specimen.thickness > 0.0 {
+                "specimen.thickness"
+            } else {
+                "specimen.thickness (0 = r_min + r_max)"
+            };
+            return Err(Error::input(format!(
+                "fluid.water_bulk_modulus, {depth}: the pore water's stiffness K_w t_f = {} Pa x {} m is {:.3} x the contact stiffness E_c r_min = {} Pa x {} m (materials.mortar.young, specimen.radius_min); allowed: at most {FLUID_STIFFNESS_LIMIT} / (numerics.dt_safety x numerics.adaptive_dt_gain)^2 = {:.3} x, as the time step is estimated from the contacts alone (lower K_w or the thickness, or lower numerics.dt_safety)",
+                show(kw),
+                show(tf),
+                ratio,
+                show(self.materials.mortar.young),
+                show(self.specimen.radius_min),
+                limit
+            )));
+        }
+        Ok(())
     }
 
     /// Stable text of the scene as it was understood (defaults filled in).
@@ -886,6 +1029,15 @@ fn positive(key: &str, v: f64) -> Result<()> {
 
 fn range(key: &str, v: f64, lo: f64, hi: f64, what: &str) -> Result<()> {
     if !(v.is_finite() && v >= lo && v <= hi) {
+        return Err(Error::input(format!("{key} = {}; allowed: {what}", show(v))));
+    }
+    Ok(())
+}
+
+/// Like [`range`] with the lower bound excluded: v in (lo, hi]; `what` states that whole range,
+/// so 0 and a value above hi are refused with the same words.
+fn range_above(key: &str, v: f64, lo: f64, hi: f64, what: &str) -> Result<()> {
+    if !(v.is_finite() && v > lo && v <= hi) {
         return Err(Error::input(format!("{key} = {}; allowed: {what}", show(v))));
     }
     Ok(())

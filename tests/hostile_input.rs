@@ -65,6 +65,14 @@ fn refusals_name_the_key_or_file() {
         ("csv_tiny_radius", "r = 1e-300"),
         ("csv_directory", "not a regular file"),
         ("pixel_size_1", "specimen.image.pixel_size"),
+        ("macropores_1e-5_half", "specimen.macropore_diameter_min = 1e-5 m is smaller than the largest particle diameter"),
+        ("macropores_1e-6_half", "allowed: >= 2 x specimen.radius_max"),
+        ("macropores_10um_3pct", "specimen.macropore_diameter_min = 1e-5"),
+        ("macropores_too_many", "allowed: at most 10000"),
+        ("wet_thickness_10", "fluid.water_bulk_modulus, specimen.thickness"),
+        ("wet_residual_aperture_1", "fluid.residual_aperture = 1; allowed: an aperture in [1e-9, 1e-3] m"),
+        ("wet_bulk_modulus_1e300", "fluid.water_bulk_modulus = 1e300; allowed: a modulus in [1e6, 1e11] Pa"),
+        ("wet_viscosity_1e-300", "fluid.water_viscosity = 1e-300; allowed: a viscosity in [1e-5, 10] Pa s"),
     ] {
         let p = dir.join(format!("{name}.toml"));
         let o = mesofrac_within(&["check", p.to_str().unwrap()], LIMIT);

@@ -77,7 +77,7 @@ const WET: &[Case] = &[
     Case { name: "wet, triangle, drained", edits: &[("fluid.model", "\"two-phase\""), ("fluid.pore_model", "\"triangle\"")] },
     Case { name: "wet, triangle, sealed", edits: &[("fluid.model", "\"two-phase\""), ("fluid.pore_model", "\"triangle\""), ("fluid.boundary", "\"sealed\"")] },
     Case { name: "wet, residual_aperture 1e-3", edits: &[("fluid.model", "\"two-phase\""), ("fluid.residual_aperture", "1e-3")] },
-    Case { name: "wet, water_viscosity 1e-12", edits: &[("fluid.model", "\"two-phase\""), ("fluid.water_viscosity", "1e-12")] },
+    Case { name: "wet, water_viscosity 1e-5 (lowest allowed)", edits: &[("fluid.model", "\"two-phase\""), ("fluid.water_viscosity", "1e-5")] },
     Case {
         name: "wet, remesh every step",
         edits: &[("fluid.model", "\"two-phase\""), ("numerics.remesh_check_interval", "1"), ("numerics.remesh_every", "1")],

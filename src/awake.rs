@@ -38,6 +38,14 @@ thread_local! {
     static POOL_BUSY: RefCell<Option<Arc<AtomicBool>>> = const { RefCell::new(None) };
 }
 
+/// The most worker threads a command takes: 4 per core, and at least 16. Results do not depend
+/// on the count; threads beyond the cores only wait, and tens of thousands of them stall the
+/// machine (`--threads 100000` on a 2-core guest: no step in a minute, load average 776).
+pub fn max_threads() -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    (4 * cores).max(16)
+}
+
 /// A rayon pool of `threads` workers (0: one per core) whose workers [`during`] keeps awake.
 pub fn pool(threads: usize) -> Result<rayon::ThreadPool, rayon::ThreadPoolBuildError> {
     let busy = Arc::new(AtomicBool::new(false));

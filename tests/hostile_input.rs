@@ -99,7 +99,7 @@ fn thread_counts_beyond_the_limit_are_refused() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/hostile");
     let p = dir.join("valid_small.toml");
     let t = tempfile::tempdir().unwrap();
-    let max = mesofrac::run::max_threads();
+    let max = mesofrac::awake::max_threads();
     for n in [max + 1, 100_000] {
         let out = t.path().join(format!("out{n}"));
         let o = mesofrac_within(&["run", p.to_str().unwrap(), "--out", out.to_str().unwrap(), "--steps", "5", "--threads", &n.to_string(), "--quiet"], LIMIT);

@@ -212,7 +212,7 @@ fn run_info(dir: &RunDir) -> serde_json::Value {
 /// Thread count recorded in a run directory (0 = all cores).
 pub fn recorded_threads(dir: &RunDir) -> usize {
     // a run from a larger machine: as many as this one takes (the results do not depend on it)
-    (run_info(dir)["threads"].as_u64().unwrap_or(0) as usize).min(super::job::max_threads())
+    (run_info(dir)["threads"].as_u64().unwrap_or(0) as usize).min(crate::awake::max_threads())
 }
 
 /// The scene of a run directory (exact text) with relative paths resolved as in the original

@@ -24,18 +24,10 @@ pub fn scene_hash(text: &str) -> [u8; 32] {
     *blake3::hash(text.as_bytes()).as_bytes()
 }
 
-/// The most worker threads a command takes: 4 per core, and at least 16. Results do not depend
-/// on the count; threads beyond the cores only wait, and tens of thousands of them stall the
-/// machine (`--threads 100000` on a 2-core guest: no step in a minute, load average 776).
-pub fn max_threads() -> usize {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    (4 * cores).max(16)
-}
-
-/// A rayon pool with `threads` workers (0 = all cores, at most [`max_threads`]) whose workers
+/// A rayon pool with `threads` workers (0 = all cores, at most [`crate::awake::max_threads`]) whose workers
 /// wait actively while a job steps (`crate::awake`); an error names `--threads`.
 pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
-    let max = max_threads();
+    let max = crate::awake::max_threads();
     if threads > max {
         return Err(Error::input(format!("--threads {threads}; allowed: 0 (one per core) to {max} (4 per core on this machine, at least 16)")));
     }

@@ -16,5 +16,5 @@ pub mod verify;
 
 pub use dir::{RUN_OUTPUTS, RunDir, load_run_scene, recorded_threads};
 pub use drive::{RunOptions, run, run_scene, stage_table};
-pub use job::{Job, MAX_LOADING_STEPS, MIN_LOADING_STEPS, check_time_step, max_threads, scene_hash, thread_pool, with_threads};
+pub use job::{Job, MAX_LOADING_STEPS, MIN_LOADING_STEPS, check_time_step, scene_hash, thread_pool, with_threads};
 pub use resume::resume;

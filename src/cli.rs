@@ -384,7 +384,8 @@ fn replay(dir: &Path, from: Option<u64>, threads: usize) -> Result<i32> {
             Ok(0)
         }
         Some((step, report)) => {
-            outln!("replay {}: MISMATCH at step {step} (after {} matching hashes)\n{report}", dir.display(), o.verified);
+            let at = if step == crate::run::verify::NO_STEP { "in the stored records".to_string() } else { format!("at step {step}") };
+            outln!("replay {}: MISMATCH {at} (after {} matching hashes)\n{report}", dir.display(), o.verified);
             Ok(1)
         }
     }

@@ -25,6 +25,13 @@ impl Error {
     pub fn io(path: &std::path::Path, e: std::io::Error) -> Self {
         Error::Io(format!("{}: {e}", path.display()))
     }
+    /// The message without its kind's prefix ("bad input: ..."), for an error quoted inside
+    /// another one's message.
+    pub fn message(&self) -> &str {
+        match self {
+            Error::Input(m) | Error::Check(m) | Error::Io(m) => m,
+        }
+    }
     /// Process exit code for this error.
     pub fn exit_code(&self) -> i32 {
         match self {

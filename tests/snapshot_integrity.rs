@@ -115,7 +115,24 @@ fn replay_checks_every_stored_snapshot_and_names_the_bad_one() {
     let o = mesofrac_within(&["replay", out.to_str().unwrap()], LIMIT);
     assert_eq!(o.status.code(), Some(1), "{}", stdout(&o));
     assert!(stdout(&o).contains("snap_000000500.mfs") && stdout(&o).contains("damaged"), "{}", stdout(&o));
+    assert!(!stdout(&o).contains("bad input"), "an error quoted with its prefix: {}", stdout(&o));
     std::fs::write(&snap, &good).unwrap();
+    // a damaged final.mfs: its step is not known, so no step is named (it said "at step 0")
+    let fin = out.join("replay/final.mfs");
+    let fin_good = std::fs::read(&fin).unwrap();
+    flip(&fin, 100);
+    let o = mesofrac_within(&["replay", out.to_str().unwrap()], LIMIT);
+    assert_eq!(o.status.code(), Some(1), "{}", stdout(&o));
+    assert!(stdout(&o).contains("MISMATCH in the stored records") && stdout(&o).contains("final.mfs is damaged"), "{}", stdout(&o));
+    std::fs::write(&fin, &fin_good).unwrap();
+    // a malformed manifest row is quoted once, not as "bad input: ...: bad input: ..."
+    let m = out.join("replay/manifest.csv");
+    let m_good = std::fs::read_to_string(&m).unwrap();
+    std::fs::write(&m, m_good.replacen("\n100,", "\n100x,", 1)).unwrap();
+    let o = mesofrac_within(&["replay", out.to_str().unwrap()], LIMIT);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("malformed row") && stderr(&o).matches("bad input").count() == 1, "{}", stderr(&o));
+    std::fs::write(&m, &m_good).unwrap();
     // a well-formed snapshot of this scene at another step, renamed
     std::fs::copy(out.join("replay/snap_000001000.mfs"), &snap).unwrap();
     let o = mesofrac_within(&["replay", out.to_str().unwrap()], LIMIT);

@@ -132,7 +132,7 @@ fn cadence_steps(every: u64, step: u64) -> Vec<u64> {
 fn resumed_manifest(dir: &RunDir, hash_every: u64, step: u64, snap_hash: &str, snap: &Path) -> Result<Manifest> {
     let path = dir.manifest();
     let text = crate::files::read_to_string(&path).map_err(|e| Error::input(format!("--resume: {}: {e}", path.display())))?;
-    let mut m = Manifest::parse(&text).map_err(|e| Error::input(format!("{}: {e}", path.display())))?;
+    let mut m = Manifest::parse(&text).map_err(|e| Error::input(format!("{}: {}", path.display(), e.message())))?;
     if let Some(h) = m.hash_at(step)
         && h != snap_hash
     {
@@ -178,7 +178,7 @@ fn resumed_manifest(dir: &RunDir, hash_every: u64, step: u64, snap_hash: &str, s
 fn resumed_curve(dir: &RunDir, every: u64, step: u64) -> Result<Vec<CurveRow>> {
     let path = dir.curve();
     let text = crate::files::read_to_string(&path).map_err(|e| Error::input(format!("--resume: {}: {e}", path.display())))?;
-    let mut rows = curve::parse(&text).map_err(|e| Error::input(format!("{}: {e}", path.display())))?;
+    let mut rows = curve::parse(&text).map_err(|e| Error::input(format!("{}: {}", path.display(), e.message())))?;
     rows.retain(|r| r.step <= step && r.step % every == 0);
     let have: Vec<u64> = rows.iter().map(|r| r.step).collect();
     let want = cadence_steps(every, step);

@@ -14,11 +14,16 @@ pub struct ReplayOutcome {
     /// Stored hashes checked and equal.
     pub verified: usize,
     /// First mismatch: step and a report (field diff where a stored state was available), or
-    /// the records found missing before recomputing (rows, snapshots), all of them listed.
+    /// the records found missing before recomputing (rows, snapshots), all of them listed. The
+    /// step is [`NO_STEP`] for a damaged file whose step is not known (final.mfs,
+    /// summary.json).
     pub mismatch: Option<(u64, String)>,
     /// What was not checked and why (no snapshots stored; the last snapshot of a killed run).
     pub warnings: Vec<String>,
 }
+
+/// The step of a [`ReplayOutcome::mismatch`] in a file whose step is not known.
+pub const NO_STEP: u64 = u64::MAX;
 
 /// What `summary.json` says: the run's last step and final state hash.
 struct StoredSummary {
@@ -33,7 +38,7 @@ fn stored_summary(rd: &RunDir) -> std::result::Result<Option<StoredSummary>, (u6
     if !path.exists() {
         return Ok(None);
     }
-    let damaged = |why: String| (0, format!("{} is damaged: {why}", path.display()));
+    let damaged = |why: String| (NO_STEP, format!("{} is damaged: {why}", path.display()));
     let text = crate::files::read_to_string(&path).map_err(|e| damaged(e.to_string()))?;
     let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| damaged(e.to_string()))?;
     match (v["steps"].as_u64(), v["final_state_hash"].as_str()) {
@@ -182,8 +187,7 @@ fn stored_snapshots(rd: &RunDir, scene_hash: &[u8; 32]) -> std::result::Result<V
     }
     let mut out = Vec::new();
     for (named, path) in files {
-        let (h, st) =
-            snapshot::read(&path).map_err(|e| (if named == u64::MAX { 0 } else { named }, format!("stored snapshot {} is damaged: {e}", path.display())))?;
+        let (h, st) = snapshot::read(&path).map_err(|e| (named, format!("stored snapshot {} is damaged: {}", path.display(), e.message())))?;
         if &h.scene_hash != scene_hash {
             return Err((
                 st.counters.step,
@@ -210,7 +214,7 @@ pub fn replay(dir: &Path, from: Option<u64>, threads: usize) -> Result<ReplayOut
     let rd = RunDir::new(dir);
     let (scene, text) = load_run_scene(&rd)?;
     let mtext = crate::files::read_to_string(&rd.manifest()).map_err(|e| Error::input(format!("{}: no manifest ({e})", rd.manifest().display())))?;
-    let stored = Manifest::parse(&mtext).map_err(|e| Error::input(format!("{}: {e}", rd.manifest().display())))?;
+    let stored = Manifest::parse(&mtext).map_err(|e| Error::input(format!("{}: {}", rd.manifest().display(), e.message())))?;
     let lines = Manifest::time_fields(&mtext);
     if stored.entries.is_empty() {
         return Err(Error::input(format!("{}: the manifest is empty", rd.manifest().display())));

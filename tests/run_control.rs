@@ -230,9 +230,16 @@ fn resume_removes_the_temporaries_of_a_killed_writer_and_nothing_else() {
     let mut a = run_args(scene.to_str().unwrap(), out.to_str().unwrap());
     a.extend(["--steps", "733"]);
     assert_eq!(mesofrac_within(&a, LIMIT).status.code(), Some(0));
-    let leftovers = ["replay/.manifest.csv.tmp3693", "replay/.snap_000000350.mfs.tmp4749", ".curve.csv.tmp5041", ".specimen.png.tmp77"];
-    let kept = ["notes.tmp12", ".curve.csv.tmp12.bak", ".tmp99", "replay/keep.txt", "mine/.curve.csv.tmp5041"];
+    let leftovers = [
+        "replay/.manifest.csv.tmp3693",
+        "replay/.snap_000000350.mfs.tmp4749",
+        ".curve.csv.tmp5041",
+        ".specimen.png.tmp77",
+        "vtk/.particles_000000500.vtu.tmp81",
+    ];
+    let kept = ["notes.tmp12", ".curve.csv.tmp12.bak", ".tmp99", "replay/keep.txt", "mine/.curve.csv.tmp5041", "vtk/particles_000000500.vtu"];
     std::fs::create_dir_all(out.join("mine")).unwrap();
+    std::fs::create_dir_all(out.join("vtk")).unwrap();
     for f in leftovers.iter().chain(&kept) {
         std::fs::write(out.join(f), "x").unwrap();
     }

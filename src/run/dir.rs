@@ -74,11 +74,13 @@ impl RunDir {
         !self.snapshots().is_empty() || self.final_snapshot().exists()
     }
 
-    /// Removes the temporaries a killed writer left in the directory and in `replay/`
-    /// (`.<file>.tmp<pid>`, [`crate::files::is_temp_name`]); only under the directory's lock.
+    /// Removes the temporaries a killed writer left in the directory, in `replay/` and in
+    /// `vtk/` (the folders a run writes into; `.<file>.tmp<pid>`,
+    /// [`crate::files::is_temp_name`]); only under the directory's lock.
     pub fn remove_temp_leftovers(&self, _lock: &RunLock) -> Result<Vec<PathBuf>> {
         let mut removed = crate::files::remove_temp_leftovers(&self.root)?;
         removed.extend(crate::files::remove_temp_leftovers(&self.replay())?);
+        removed.extend(crate::files::remove_temp_leftovers(&self.root.join("vtk"))?);
         Ok(removed)
     }
 

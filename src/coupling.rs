@@ -133,8 +133,9 @@ impl Coupling {
             w.pairs.extend(net.s2s_by_pair.iter().map(|&c| net.channel_vertices[c as usize]));
         }
         let breaks = s.broken_bonds.i.len();
-        // the live list holds for this network and the breaks recorded so far
-        let live_only = synced && w.live_valid && w.breaks_seen <= breaks;
+        // the live list holds for this network (it was made before `synced` was set) and the
+        // breaks recorded so far
+        let live_only = synced && w.breaks_seen <= breaks;
         let (c, p) = (&s.interactions, &s.particles);
         let m = w.pairs.len();
         w.open.resize(m, f64::NAN);
@@ -192,7 +193,6 @@ impl Coupling {
             let (changed, live): (Vec<_>, Vec<_>) = parts.into_iter().unzip();
             w.live.clear();
             w.live.extend(live.into_iter().flatten());
-            w.live_valid = true;
             changed
         };
         w.breaks_seen = breaks;

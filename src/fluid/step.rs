@@ -96,10 +96,9 @@ pub struct ApertureScratch {
     pub(crate) synced: Option<u64>,
     /// The slots (pair order, ascending) whose channel was not at an intact bond at the last
     /// update, with those whose bond broke since added: the only ones whose opening can
-    /// differ from 0. Made by every update that looks at all channels (`live_valid` then set);
-    /// used while `synced` holds.
+    /// differ from 0. Made by every update that looks at all channels, which every update
+    /// does until `synced` holds (so it is current whenever `synced` is); used only then.
     pub(crate) live: Vec<u32>,
-    pub(crate) live_valid: bool,
     /// The length of `State::broken_bonds` at the last update: the breaks after it are the
     /// bonds broken since.
     pub(crate) breaks_seen: usize,

@@ -251,11 +251,14 @@ pub struct BenchReport {
     pub scaling: Vec<Scaling>,
 }
 
+/// The smallest standard scene the bench and the scaling curve take (particles).
+pub const MIN_SIZE: usize = 1000;
+
 /// Runs the bench; `on_scene` sees each scene's results (one per thread count) and scaling as
 /// soon as they are timed.
 pub fn bench(o: &BenchOptions, mut on_scene: impl FnMut(&[SceneResult], &[Scaling]) -> Result<()>) -> Result<BenchReport> {
-    if o.size < 1000 {
-        return Err(Error::input(format!("--size {}; allowed: at least 1000 particles", o.size)));
+    if o.size < MIN_SIZE {
+        return Err(Error::input(format!("--size {}; allowed: at least {MIN_SIZE} particles", o.size)));
     }
     let machine = Machine::detect();
     let (mut scenes, mut scaling) = (Vec::new(), Vec::new());

@@ -452,9 +452,10 @@ fn scaling(a: AccuracyArgs) -> Result<i32> {
     let sizes = list("--sizes", a.sizes.as_deref(), &crate::accuracy::scaling::SIZES)?;
     let wet_sizes = list("--wet-sizes", a.wet_sizes.as_deref(), &sizes)?;
     // the standard scene's smallest make-up, as in bench --size
+    let min = crate::bench::MIN_SIZE;
     for (flag, v) in [("--sizes", &sizes), ("--wet-sizes", &wet_sizes)] {
-        if let Some(n) = v.iter().find(|&&n| n < 1000) {
-            return Err(Error::input(format!("{flag}: {n}; allowed: particle counts of at least 1000")));
+        if let Some(n) = v.iter().find(|&&n| n < min) {
+            return Err(Error::input(format!("{flag}: {n}; allowed: particle counts of at least {min}")));
         }
     }
     let threads = list("--threads", a.threads.as_deref(), &[1, 2])?;
@@ -659,9 +660,7 @@ fn check(path: &Path, max_particles: u64) -> Result<i32> {
 /// directory (its specimen.png belongs to the run, even with --force), or, without --force,
 /// any of the files pack writes.
 fn check_pack_dir(out: &Path, force: bool, label_image: bool) -> Result<()> {
-    if out.exists() && !out.is_dir() {
-        return Err(Error::input(format!("--out {}: exists and is not a directory", out.display())));
-    }
+    crate::files::refuse_non_directory(out)?;
     if out.join("replay").join("scene.toml").exists() {
         return Err(Error::input(format!(
             "--out {}: is a run directory; pack does not overwrite a run's files (not even with --force); choose another directory",

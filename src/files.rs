@@ -85,6 +85,15 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> io:
     result
 }
 
+/// Refuses an output directory (`--out`) that exists as something else than a directory: exit
+/// 2 naming it.
+pub fn refuse_non_directory(out: &Path) -> Result<()> {
+    if out.exists() && !out.is_dir() {
+        return Err(Error::input(format!("--out {}: exists and is not a directory", out.display())));
+    }
+    Ok(())
+}
+
 /// True for a name of the temporaries [`write_atomic`] makes: `.<file name>.tmp<pid>` (a
 /// leading dot, a non-empty file name, `.tmp`, then the writer's process id in decimal).
 pub fn is_temp_name(name: &str) -> bool {

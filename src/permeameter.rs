@@ -54,11 +54,8 @@ pub fn run(scene_path: &Path, out: Option<&Path>, dp: f64, calibrate: Option<f64
     {
         return Err(Error::input(format!("--calibrate {k:e}; allowed: a permeability > 0 m^2")));
     }
-    if let Some(o) = out
-        && o.exists()
-        && !o.is_dir()
-    {
-        return Err(Error::input(format!("--out {}: exists and is not a directory", o.display())));
+    if let Some(o) = out {
+        crate::files::refuse_non_directory(o)?;
     }
     if let Some(o) = out
         && o.join("permeability.json").exists()

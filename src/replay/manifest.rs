@@ -30,8 +30,12 @@ impl Manifest {
     /// The data rows of a manifest's text as written: (line number from 1, `time_s` text), in
     /// the order of [`Manifest::parse`]'s entries (the writer's `{:e}`, to compare exactly).
     pub fn time_fields(text: &str) -> Vec<(usize, String)> {
-        let rows = text.lines().enumerate().skip(1).filter(|(_, l)| !l.trim().is_empty());
-        rows.map(|(ln, l)| (ln + 1, l.split(',').nth(1).unwrap_or("").to_string())).collect()
+        Self::rows(text).map(|(ln, l)| (ln, l.split(',').nth(1).unwrap_or("").to_string())).collect()
+    }
+    /// The data rows of a manifest's text: (line number from 1, line), past the header and
+    /// without blank lines; [`Manifest::parse`] and [`Manifest::time_fields`] read the same rows.
+    fn rows(text: &str) -> impl Iterator<Item = (usize, &str)> {
+        text.lines().enumerate().skip(1).filter(|(_, l)| !l.trim().is_empty()).map(|(ln, l)| (ln + 1, l))
     }
     /// The `time_s` text the writer stores for a time.
     pub fn time_text(time: f64) -> String {
@@ -39,12 +43,9 @@ impl Manifest {
     }
     pub fn parse(text: &str) -> Result<Manifest> {
         let mut m = Manifest::default();
-        for (ln, line) in text.lines().enumerate().skip(1) {
-            if line.trim().is_empty() {
-                continue;
-            }
+        for (ln, line) in Self::rows(text) {
             let f: Vec<&str> = line.split(',').collect();
-            let bad = || Error::input(format!("manifest.csv line {}: malformed row '{line}'", ln + 1));
+            let bad = || Error::input(format!("manifest.csv line {ln}: malformed row '{line}'"));
             if f.len() != 3 || f[2].len() != 64 || !f[2].bytes().all(|b| b.is_ascii_hexdigit()) {
                 return Err(bad());
             }

@@ -138,9 +138,10 @@ fn hex(b: &[u8]) -> String {
     b.iter().map(|x| format!("{x:02x}")).collect()
 }
 
-/// Parses and checks a snapshot; `origin` names it in messages.
-pub fn decode(bytes: &[u8], origin: &str) -> Result<(Header, State)> {
-    let bad = |m: &str| Error::input(format!("snapshot {origin}: {m}"));
+/// The header at the start of `bytes`, checked (magic, format version, length and, for
+/// format 2, the header check, which covers the state hash), and its length in bytes; `bad`
+/// makes the error of a message. The payload and the state layout are not looked at.
+fn header_of(bytes: &[u8], bad: &dyn Fn(&str) -> Error) -> Result<(Header, usize)> {
     if bytes.len() < 16 {
         return Err(bad(&format!("truncated: {} bytes, not even a header", bytes.len())));
     }
@@ -160,19 +161,27 @@ pub fn decode(bytes: &[u8], origin: &str) -> Result<(Header, State)> {
     if format == FORMAT_VERSION && blake3::hash(&bytes[..HEADER_V1_LEN]).as_bytes() != &bytes[HEADER_V1_LEN..HEADER_LEN] {
         return Err(bad("the header does not match its check (corrupted or tampered header)"));
     }
-    if layout != LAYOUT_VERSION {
-        return Err(bad(&format!("state layout version {layout}; this build reads layout {LAYOUT_VERSION}")));
-    }
     let mut scene_hash = [0u8; 32];
     scene_hash.copy_from_slice(&bytes[16..48]);
     let mut state_hash = [0u8; 32];
     state_hash.copy_from_slice(&bytes[48..80]);
+    Ok((Header { format, layout, scene_hash, state_hash }, header_len))
+}
+
+/// Parses and checks a snapshot; `origin` names it in messages.
+pub fn decode(bytes: &[u8], origin: &str) -> Result<(Header, State)> {
+    let bad = |m: &str| Error::input(format!("snapshot {origin}: {m}"));
+    let (header, header_len) = header_of(bytes, &bad)?;
+    let layout = header.layout;
+    if layout != LAYOUT_VERSION {
+        return Err(bad(&format!("state layout version {layout}; this build reads layout {LAYOUT_VERSION}")));
+    }
     let len = u64::from_le_bytes(bytes[80..88].try_into().unwrap());
     let payload = &bytes[header_len..];
     if payload.len() as u64 != len {
         return Err(bad(&format!("truncated or padded: payload is {} bytes, header says {len}", payload.len())));
     }
-    if super::hash::digest(payload).as_bytes() != &state_hash {
+    if super::hash::digest(payload).as_bytes() != &header.state_hash {
         return Err(bad("payload does not match its stored hash (corrupted or tampered)"));
     }
     let mut aligned = AlignedVec::<16>::with_capacity(payload.len());
@@ -180,35 +189,19 @@ pub fn decode(bytes: &[u8], origin: &str) -> Result<(Header, State)> {
     let archived = rkyv::access::<ArchivedState, rkyv::rancor::BoxedError>(&aligned).map_err(|e| bad(&format!("invalid archive: {e}")))?;
     let state: State = rkyv::deserialize::<State, rkyv::rancor::BoxedError>(archived).map_err(|e| bad(&format!("cannot deserialise: {e}")))?;
     state.validate().map_err(|e| bad(&format!("inconsistent state: {e}")))?;
-    Ok((Header { format, layout, scene_hash, state_hash }, state))
+    Ok((header, state))
 }
 
-/// Reads and checks only the header of a snapshot file (magic, versions and, for format 2, the
-/// header check, which covers the state hash); the payload is neither read nor checked. A
-/// cheap look at the state hash a snapshot claims (`--resume` compares it with the manifest).
+/// Reads and checks only the header of a snapshot file ([`header_of`]); the payload is neither
+/// read nor checked. A cheap look at the state hash a snapshot claims (`--resume` compares it
+/// with the manifest).
 pub fn read_header(path: &Path) -> Result<Header> {
     use std::io::Read;
-    let bad = |m: String| Error::input(format!("snapshot {}: {m}", path.display()));
-    crate::files::check_regular(path).map_err(|e| bad(e.to_string()))?;
+    let bad = |m: &str| Error::input(format!("snapshot {}: {m}", path.display()));
+    crate::files::check_regular(path).map_err(|e| bad(&e.to_string()))?;
     let mut bytes = Vec::with_capacity(HEADER_LEN);
-    std::fs::File::open(path).and_then(|f| f.take(HEADER_LEN as u64).read_to_end(&mut bytes)).map_err(|e| bad(e.to_string()))?;
-    if bytes.len() < 16 || &bytes[0..8] != MAGIC {
-        return Err(bad("not a mesofrac snapshot header".into()));
-    }
-    let u32_at = |o: usize| u32::from_le_bytes(bytes[o..o + 4].try_into().unwrap());
-    let (format, layout) = (u32_at(8), u32_at(12));
-    let header_len = if format == 1 { HEADER_V1_LEN } else { HEADER_LEN };
-    if (format != 1 && format != FORMAT_VERSION) || bytes.len() < header_len {
-        return Err(bad(format!("format version {format}, {} header bytes", bytes.len())));
-    }
-    if format == FORMAT_VERSION && blake3::hash(&bytes[..HEADER_V1_LEN]).as_bytes() != &bytes[HEADER_V1_LEN..HEADER_LEN] {
-        return Err(bad("the header does not match its check (corrupted or tampered header)".into()));
-    }
-    let mut scene_hash = [0u8; 32];
-    scene_hash.copy_from_slice(&bytes[16..48]);
-    let mut state_hash = [0u8; 32];
-    state_hash.copy_from_slice(&bytes[48..80]);
-    Ok(Header { format, layout, scene_hash, state_hash })
+    std::fs::File::open(path).and_then(|f| f.take(HEADER_LEN as u64).read_to_end(&mut bytes)).map_err(|e| bad(&e.to_string()))?;
+    Ok(header_of(&bytes, &bad)?.0)
 }
 
 /// Reads a snapshot file.

@@ -92,8 +92,8 @@ impl RunDir {
 
     /// Makes the directory ready for a fresh run and returns its lock: creates it, takes the
     /// lock, checks it again under the lock (`check_out_dir`), with `force` removes the
-    /// outputs of an earlier run and the temporaries a killed writer left, then writes `replay/scene.toml` (the exact `text`) and
-    /// `replay/run.json`.
+    /// outputs of an earlier run and the temporaries a killed writer left, then writes
+    /// `replay/scene.toml` (the exact `text`) and `replay/run.json`.
     pub fn prepare_fresh(&self, force: bool, text: &str, threads: usize, scene: &Scene) -> Result<RunLock> {
         std::fs::create_dir_all(&self.root).map_err(|e| Error::io(&self.root, e))?;
         let lock = self.lock()?;
@@ -176,9 +176,7 @@ fn clear_outputs(dir: &Path) -> Result<()> {
 
 /// Refuses an output directory that holds something unless `--force`.
 pub(super) fn check_out_dir(out: &Path, force: bool) -> Result<()> {
-    if out.exists() && !out.is_dir() {
-        return Err(Error::input(format!("--out {}: exists and is not a directory", out.display())));
-    }
+    crate::files::refuse_non_directory(out)?;
     if non_empty(out) && !force {
         // --resume is advice only where it can work: a snapshot to continue from
         let resume = if RunDir::new(out).has_snapshot() { ", or --resume to continue it" } else { "" };
@@ -209,6 +207,12 @@ fn write_run_info(dir: &RunDir, threads: usize, scene: &Scene) -> Result<()> {
 /// `replay/run.json` parsed (null when absent or unreadable).
 fn run_info(dir: &RunDir) -> serde_json::Value {
     crate::files::read_to_string(&dir.run_json()).ok().and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok()).unwrap_or_default()
+}
+
+/// The steps of a record cadence up to `step`: 0, every, 2 every, ... (none for every = 0):
+/// where a run writes its manifest rows, curve rows or snapshots.
+pub(super) fn cadence_steps(every: u64, step: u64) -> Vec<u64> {
+    step.checked_div(every).map_or(Vec::new(), |n| (0..=n).map(|k| k * every).collect())
 }
 
 /// Thread count recorded in a run directory (0 = all cores).

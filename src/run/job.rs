@@ -24,8 +24,8 @@ pub fn scene_hash(text: &str) -> [u8; 32] {
     *blake3::hash(text.as_bytes()).as_bytes()
 }
 
-/// A rayon pool with `threads` workers (0 = all cores, at most [`crate::awake::max_threads`]) whose workers
-/// wait actively while a job steps (`crate::awake`); an error names `--threads`.
+/// A rayon pool with `threads` workers (0 = all cores, at most [`crate::awake::max_threads`])
+/// whose workers wait actively while a job steps (`crate::awake`); an error names `--threads`.
 pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
     let max = crate::awake::max_threads();
     if threads > max {

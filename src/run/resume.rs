@@ -1,7 +1,7 @@
 //! `mesofrac run --resume DIR`: finding the last usable snapshot, loading it, and rebuilding
 //! the records (manifest, curve, VTK series, peak positions) up to its step.
 
-use super::dir::{RunDir, decode_positions, load_run_scene, recorded_threads};
+use super::dir::{RunDir, cadence_steps, decode_positions, load_run_scene, recorded_threads};
 use super::drive::{RunOptions, drive};
 use super::job::{Job, scene_hash, with_threads};
 use crate::error::{Error, Result};
@@ -18,11 +18,10 @@ use std::path::{Path, PathBuf};
 /// hash at the snapshot's step (or at an earlier snapshot's step, against that snapshot's
 /// header) is not the snapshot's, is refused (exit 2, naming the file); rows between snapshots
 /// are checked for form only (`replay` recomputes them). Temporaries a killed writer left are
-/// removed first. A
-/// damaged snapshot (truncated, flipped bits) is skipped for the next earlier one with a
-/// warning that names it. Rows of the manifest, curve and VTK series that were written at a
-/// stop off their cadence (`--steps N`, a signal) are dropped, so the resumed run's files are
-/// those of an uninterrupted run, byte for byte.
+/// removed first. A damaged snapshot (truncated, flipped bits) is skipped for the next earlier
+/// one with a warning that names it. Rows of the manifest, curve and VTK series that were
+/// written at a stop off their cadence (`--steps N`, a signal) are dropped, so the resumed
+/// run's files are those of an uninterrupted run, byte for byte.
 pub fn resume(out: &Path, opts: &RunOptions) -> Result<Summary> {
     let dir = RunDir::new(out);
     let (scene, text) = load_run_scene(&dir)?;
@@ -121,11 +120,6 @@ fn resume_point(dir: &RunDir, scene_hash: &[u8; 32]) -> Result<(PathBuf, snapsho
         crate::warnln!("mesofrac: warning: {d}; resuming from {} at step {} instead", best.0.display(), best.2.counters.step);
     }
     Ok(best)
-}
-
-/// Entries of a step cadence up to `step`: 0, every, 2 every, ... (none for every = 0).
-fn cadence_steps(every: u64, step: u64) -> Vec<u64> {
-    step.checked_div(every).map_or(Vec::new(), |n| (0..=n).map(|k| k * every).collect())
 }
 
 /// The manifest of a run up to the resume step, checked against the cadence and the snapshot.

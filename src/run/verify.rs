@@ -1,6 +1,6 @@
 //! `mesofrac replay DIR [--from STEP]`: recompute a stored run and verify every stored hash.
 
-use super::dir::{RunDir, load_run_scene, recorded_threads};
+use super::dir::{RunDir, cadence_steps, load_run_scene, recorded_threads};
 use super::job::{Job, with_threads};
 use crate::error::{Error, Result};
 use crate::replay::diff;
@@ -47,11 +47,6 @@ fn stored_summary(rd: &RunDir) -> std::result::Result<Option<StoredSummary>, (u6
     }
 }
 
-/// Entries of a step cadence up to `last`: 0, every, 2 every, ... (none for every = 0).
-fn cadence(every: u64, last: u64) -> Vec<u64> {
-    last.checked_div(every).map_or(Vec::new(), |n| (0..=n).map(|k| k * every).collect())
-}
-
 /// "step 150" or "step 150 (and 19 more: ... up to step 3000)" for a list of missing steps.
 fn steps_list(missing: &[u64]) -> String {
     match missing {
@@ -96,7 +91,7 @@ fn missing_records(
     let summary_step = summary.map(|s| s.steps);
     let last = manifest_last.max(snap_last.unwrap_or(0)).max(summary_step.unwrap_or(0));
     let hash_every = scene.output.hash_every;
-    let missing: Vec<u64> = cadence(hash_every, last).into_iter().filter(|s| stored.hash_at(*s).is_none()).collect();
+    let missing: Vec<u64> = cadence_steps(hash_every, last).into_iter().filter(|s| stored.hash_at(*s).is_none()).collect();
     if !missing.is_empty() {
         fail.push((
             missing[0],
@@ -116,7 +111,7 @@ fn missing_records(
     }
     let named: Vec<u64> = rd.snapshots().into_iter().map(|(s, _)| s).collect();
     let snapshot_every = scene.output.snapshot_every;
-    let mut want = cadence(snapshot_every, last);
+    let mut want = cadence_steps(snapshot_every, last);
     if want.is_empty() {
         want.push(0);
     }

@@ -51,9 +51,7 @@ pub struct SweepOptions {
 
 /// Checks the output directory and writes plan.json (only if it changed).
 fn prepare_out(out: &Path, plan: &plan::Plan, force: bool) -> Result<()> {
-    if out.exists() && !out.is_dir() {
-        return Err(Error::input(format!("--out {}: exists and is not a directory", out.display())));
-    }
+    crate::files::refuse_non_directory(out)?;
     let plan_path = out.join("plan.json");
     // entries a sweep itself makes first (several `--case` tasks may start at once on a new
     // directory): the cases folder and plan.json or its temporary

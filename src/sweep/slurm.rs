@@ -35,10 +35,12 @@ fn check_word(flag: &str, v: &str) -> Result<()> {
 /// or `UNLIMITED` / `INFINITE`; anything else would reach the cluster as a bad `#SBATCH` line.
 fn check_time(t: &str) -> Result<()> {
     let num = |x: &str| !x.is_empty() && x.len() <= 9 && x.chars().all(|c| c.is_ascii_digit());
+    // one to three numbers joined by ':'
+    let clock = |x: &str| x.split(':').count() <= 3 && x.split(':').all(num);
     let ok = match t.split_once('-') {
         _ if t.eq_ignore_ascii_case("unlimited") || t.eq_ignore_ascii_case("infinite") => true,
-        Some((d, rest)) => num(d) && !rest.is_empty() && rest.split(':').count() <= 3 && rest.split(':').all(num),
-        None => t.split(':').count() <= 3 && t.split(':').all(num),
+        Some((d, rest)) => num(d) && clock(rest),
+        None => clock(t),
     };
     if !ok {
         return Err(Error::input(format!("--time {t:?}: allowed: a Slurm time limit (M, M:S, H:M:S, D-H, D-H:M, D-H:M:S or UNLIMITED)")));
